@@ -1,0 +1,24 @@
+"""etpc: event-triggered predictor-based control with a gain-scheduled ESO for NCS.
+
+The controller of González, Cuenca, Balaguer and García ("Event-triggered predictor-based
+control with gain-scheduling and extended state observer for networked control systems"):
+Artstein's reduction over the controller→actuator delay bounds, a predictor ESO scheduled on the
+measured sensor→controller delay, relative event triggers on both links, and a discrete-time
+simulator of the closed loop over two impaired links.
+
+Importing ``etpc`` imports neither MuJoCo nor cvxpy.
+"""
+
+from .artstein import Artstein, artstein
+from .controller import ETPController, KINDS, make_controller
+from .event_trigger import EventTrigger, event_trigger
+from .model import Gains, ModelError, Plant
+from .network import Link, ReceiverBuffer
+from .scenario import ScenarioError, load_scenario
+from .simulate import LinearPlant, SimResult, closed_loop
+
+__version__ = "0.1.0"
+
+__all__ = ["Artstein", "artstein", "ETPController", "KINDS", "make_controller", "EventTrigger",
+           "event_trigger", "Gains", "ModelError", "Plant", "Link", "ReceiverBuffer",
+           "ScenarioError", "load_scenario", "LinearPlant", "SimResult", "closed_loop"]

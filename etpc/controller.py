@@ -1,0 +1,201 @@
+"""The event-triggered predictor-based controller with gain-scheduled ESO, (8)-(17).
+
+One class, :class:`ETPController`, implements all three kinds the paper compares:
+
+* ``proposed`` -- Artstein reduction (11)-(13), (15) over the CA bounds, the gain-scheduled
+  predictor ESO (14), (16), (17) over the SC bounds, the law (10) and the trigger (8)-(9);
+* ``nocomp`` -- Remark 2's ESO (20)-(21): the same equations with h_1 = h_2 = 0 on both links,
+  which is exactly how the paper obtains (20)-(21) from (10), (14);
+* ``delayfree`` -- the proposed scheme on a network without delays (the simulator removes the
+  delays; the controller is the proposed one with bounds 0).
+
+Which inputs the actuator applied (Ω_k, (17)) is taken from the simulator (``oracle``, as the
+paper assumes) or rebuilt from acknowledgements carried by sensor packets (``acknowledged``,
+notes section 7): a sensor packet measured at s carries the timestamp of the control packet the
+actuator applied over [s−1, s); the controller assumes that CA delay persists after s − 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .artstein import artstein
+from .event_trigger import EventTrigger
+from .gain_schedule import gain_schedule
+from .model import Gains
+from .steady_state import k_w_steady_state, setpoint_feedforward
+
+__all__ = ["ETPController", "History", "KINDS", "APPLIED_INPUTS", "make_controller"]
+
+KINDS = ("proposed", "nocomp", "delayfree")
+APPLIED_INPUTS = ("oracle", "acknowledged")
+
+
+class History:
+    """Ring buffer of vectors whose last ``length`` entries are readable as one window.
+
+    Every value is written twice, at ``k mod L`` and ``k mod L + L``, so any window of at most
+    L consecutive instants is a contiguous slice: no copy, no concatenation per sample.
+    """
+
+    def __init__(self, length, dim):
+        self.length = max(int(length), 1)
+        self.buf = np.zeros((2 * self.length, dim))
+
+    def write(self, k, value):
+        i = k % self.length
+        self.buf[i] = value
+        self.buf[i + self.length] = value
+
+    def window(self, end, size):
+        """Values at instants end−size, ..., end−1 (oldest first), flattened."""
+        i = (end - size) % self.length
+        return self.buf[i:i + size].reshape(-1)
+
+
+class ETPController:
+    """Controller of (8)-(17) for one plant, gain set, delay bounds and trigger.
+
+    Parameters
+    ----------
+    plant : Plant
+    gains : Gains
+        ``K``, ``L`` and optionally ``Kw`` (``None``: from the steady-state condition).
+    sc_bounds, ca_bounds : (int, int)
+        Declared (h_1, h_2) on each link, Assumption 3.
+    sigma_u : float
+        Trigger threshold σ_u of (9); 0 is time-triggered.
+    omega_u : array_like
+        Trigger weight Ω_u of (9).
+    applied_inputs : {"oracle", "acknowledged"}
+        Where Ω_k's applied inputs come from (module docstring).
+    kind : {"proposed", "nocomp", "delayfree"}
+        ``nocomp`` ignores the bounds given and uses 0 (Remark 2).
+
+    Examples
+    --------
+    >>> from etpc.model import Plant, Gains
+    >>> p = Plant(A=[[1, 0.01], [0, 1]], B=[0, 0.001], F=[0, 0.001], C=[[1, 0]],
+    ...           Cs=[[1, 0]], Ts=0.01)
+    >>> c = ETPController(p, Gains([[-50, -45]], [0.57, 3.62, 60]), (1, 17), (1, 17),
+    ...                   sigma_u=0.01, omega_u=1)
+    >>> round(float(c.k_w[0, 0]), 3)
+    -1.407
+    >>> u_tilde, u, sent = c.step(0, 0, np.array([0.0]), np.array([0.1]))
+    >>> sent
+    True
+    """
+
+    def __init__(self, plant, gains, sc_bounds, ca_bounds, sigma_u, omega_u,
+                 applied_inputs="oracle", kind="proposed"):
+        if kind not in KINDS:
+            raise ValueError(f"controller.kind: expected one of {', '.join(KINDS)}, got {kind!r}")
+        if applied_inputs not in APPLIED_INPUTS:
+            raise ValueError(f"controller.applied_inputs: expected one of "
+                             f"{', '.join(APPLIED_INPUTS)}, got {applied_inputs!r}")
+        gains = gains.checked(plant)
+        if kind == "nocomp":
+            sc_bounds = ca_bounds = (0, 0)
+        self.kind = kind
+        self.plant = plant
+        self.applied_inputs = applied_inputs
+        self.sc_bounds = tuple(int(h) for h in sc_bounds)
+        self.ca_bounds = tuple(int(h) for h in ca_bounds)
+        self.art = artstein(plant.A, plant.B, *self.ca_bounds)
+        self.K = gains.K
+        self.L = gains.L
+        self.K_z = self.art.k_z(gains.K)
+        self.k_w_auto = gains.Kw is None
+        self.k_w = k_w_steady_state(plant, self.K_z, self.art) if gains.Kw is None else gains.Kw
+        self.N_r = setpoint_feedforward(plant, self.K_z, self.art)
+        # 𝒦 = [K_z, K_w C_w] acts on ẑ̄ = [ẑ; χ̂] (notes, section 1).
+        self.K_aug = np.hstack([self.K_z, self.k_w @ plant.Cw])
+        self.B_tilde_aug = np.vstack([self.art.B_tilde, np.zeros((plant.r, plant.m))])[:, :]
+        h2_sc, h2_ca = self.sc_bounds[1], self.ca_bounds[1]
+        self.window = max(h2_sc, h2_ca)
+        self.schedule = gain_schedule(plant, gains.L, h2_sc, self.art, self.window)
+        self.trigger = EventTrigger(plant.m, sigma_u, omega_u, "trigger.u")
+        extra = h2_ca if applied_inputs == "acknowledged" else 0
+        self._u_hist = History(self.window + extra, plant.m)
+        self._ubar_hist = History(self.window, plant.m)
+        self.reset()
+
+    def reset(self):
+        """Forget every estimate, input and acknowledgement."""
+        self.z_hat = np.zeros(self.plant.n + self.plant.r)
+        self.trigger.reset()
+        self._u_hist.buf[:] = 0
+        self._ubar_hist.buf[:] = 0
+        self._ack_delay = self.ca_bounds[1]
+        self._ack_from = None
+
+    def step(self, k, timestamp, y_tilde, r, ack=None):
+        """One sample: law (10), trigger (8)-(9), ESO update (14).
+
+        Parameters
+        ----------
+        k : int
+            Current sample.
+        timestamp : int or None
+            Timestamp T of the newest sensor packet in the controller's buffer (None: none yet).
+        y_tilde : ndarray (p,)
+            Its payload ỹ_T.
+        r : ndarray (p_s,)
+            Set-point for y_s.
+        ack : int or None
+            For ``acknowledged``: the timestamp of the control packet applied over [T−1, T).
+
+        Returns
+        -------
+        u_tilde, u : ndarray (m,)
+            Candidate ũ_k (10) and the value u_k kept by (8).
+        sent : bool
+            Whether (9) fired (a CA packet must be sent).
+        """
+        z = self.z_hat
+        u_tilde = self.K_aug @ z + self.N_r @ r
+        u, sent = self.trigger.update(u_tilde)
+        sched = self.schedule
+        if timestamp is None:
+            z_next = self.plant.A_aug @ z + self.B_tilde_aug @ u
+        else:
+            d = k - timestamp
+            h2 = self.sc_bounds[1]
+            if d > h2:
+                d = h2
+            W = self.window
+            u_win = self._u_hist.window(k, W)
+            if self.applied_inputs == "oracle":
+                ubar_win = self._ubar_hist.window(k, W)
+            else:
+                ubar_win = self._u_hist.window(k - self._acknowledged(timestamp, ack), W)
+            z_next = (sched.Z[d] @ z + sched.AdL[d] @ y_tilde + sched.U[d] @ u_win
+                      + sched.V[d] @ ubar_win + self.B_tilde_aug @ u)
+        self._u_hist.write(k, u)
+        self.z_hat = z_next
+        return u_tilde, u, sent
+
+    def _acknowledged(self, timestamp, ack):
+        """CA delay assumed after the newest acknowledged instant T − 1 (notes, section 7)."""
+        if timestamp != self._ack_from:
+            self._ack_from = timestamp
+            h2 = self.ca_bounds[1]
+            self._ack_delay = h2 if ack is None else min(timestamp - 1 - ack, h2)
+        return self._ack_delay
+
+    def record_applied(self, k, u_applied):
+        """``oracle`` only: the input the actuator applied at k (handed over by the simulator)."""
+        self._ubar_hist.write(k, u_applied)
+
+    @property
+    def needs_applied(self):
+        return self.applied_inputs == "oracle"
+
+
+def make_controller(kind, plant, gains, sc_bounds, ca_bounds, sigma_u, omega_u,
+                    applied_inputs="oracle"):
+    """Build the controller of ``kind``; ``delayfree`` gets zero bounds (its network has none)."""
+    if kind == "delayfree":
+        sc_bounds = ca_bounds = (0, 0)
+    return ETPController(plant, Gains(gains.K, gains.L, gains.Kw), sc_bounds, ca_bounds,
+                         sigma_u, omega_u, applied_inputs, kind)

@@ -1,0 +1,74 @@
+"""Relative event triggers (9) at the controller and (19) at the sensor.
+
+A value v is sent when (v − v_sent)ᵀ Ω (v − v_sent) > σ vᵀ Ω v, where v_sent is the last value
+sent on that link (notes, section 2 fixes the stray transposes). σ = 0 is time-triggered
+(Remark 1): every sample is sent. The first sample is always sent so that the receiver's
+buffer holds a real value from the start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model import as_matrix
+
+__all__ = ["event_trigger", "EventTrigger"]
+
+
+def event_trigger(value, last_sent, omega, sigma):
+    """Condition (9)/(19): True when ``value`` must be transmitted.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> event_trigger(np.array([1.0]), np.array([0.9]), np.eye(1), 0.001)
+    True
+    >>> event_trigger(np.array([1.0]), np.array([0.9999]), np.eye(1), 0.001)
+    False
+    """
+    if sigma == 0:
+        return True
+    e = value - last_sent
+    return bool(e @ omega @ e > sigma * (value @ omega @ value))
+
+
+class EventTrigger:
+    """Stateful trigger: holds the last sent value and counts transmissions.
+
+    Parameters
+    ----------
+    dim : int
+        Dimension of the triggered signal.
+    sigma : float
+        Threshold σ >= 0.
+    omega : array_like
+        Weight Ω, symmetric positive definite, dim x dim (a scalar for dim = 1).
+    name : str
+        Used in error messages ("trigger.omega_u", ...).
+    """
+
+    def __init__(self, dim, sigma, omega, name="trigger"):
+        sigma = float(sigma)
+        if not np.isfinite(sigma) or sigma < 0:
+            raise ValueError(f"{name}: sigma must be a finite number >= 0, got {sigma}")
+        omega = as_matrix(omega, f"{name}: omega", rows=dim, cols=dim)
+        if not np.allclose(omega, omega.T) or np.min(np.linalg.eigvalsh(omega)) <= 0:
+            raise ValueError(f"{name}: omega must be symmetric positive definite")
+        self.sigma = sigma
+        self.omega = omega
+        self.dim = dim
+        self.reset()
+
+    def reset(self):
+        self.held = np.zeros(self.dim)
+        self.count = 0
+        self._first = True
+
+    def update(self, value):
+        """Return (held value, fired) after offering ``value`` at this sample."""
+        if self._first or event_trigger(value, self.held, self.omega, self.sigma):
+            self._first = False
+            self.held = np.array(value, dtype=float)
+            self.count += 1
+            return self.held, True
+        return self.held, False

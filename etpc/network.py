@@ -1,0 +1,327 @@
+"""The two network links of Sections 2.1-2.2: delays, losses, disorder and receiver buffers.
+
+A :class:`Link` carries timestamped packets one way (sensor→controller or controller→actuator).
+Each packet gets a transmission delay in whole samples and may be lost; disorder arises when a
+later packet has a shorter delay. Delays and losses are drawn per *send instant* from the seed,
+before the run, so that controllers that send at different instants still face the same
+network realisation ("same delay patterns", Section 6). A hard cap N on consecutive losses is
+enforced on the packets actually sent.
+
+A :class:`ReceiverBuffer` (Assumption 2) keeps the newest timestamp, discards older arrivals
+(counted as disorder), holds its packet when nothing arrives and measures d_k = k − T.
+
+Delay bounds follow (5): h_1 = smallest transmission delay, h_2 = N + largest transmission delay.
+Because a trigger holds its value between transmissions (8), (18), a stale buffer is still exact
+as long as no newer packet was sent before k − h_2 (notes, section 6); :meth:`Link.bound_violated`
+tests exactly that.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_right
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "ConstantDelay",
+    "UniformDelay",
+    "TraceDelay",
+    "NoLoss",
+    "BernoulliLoss",
+    "GilbertElliottLoss",
+    "TraceLoss",
+    "Packet",
+    "Link",
+    "ReceiverBuffer",
+]
+
+
+def _nonneg_int(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name}: expected a whole number of samples >= 0, got {value!r}")
+    return int(value)
+
+
+def _probability(value, name):
+    try:
+        p = float(value)
+    except (TypeError, ValueError):
+        p = float("nan")
+    if not 0 <= p <= 1:
+        raise ValueError(f"{name}: expected a probability in [0, 1], got {value!r}")
+    return p
+
+
+@dataclass(frozen=True)
+class ConstantDelay:
+    """Every packet takes ``value`` samples."""
+
+    value: int
+
+    def __post_init__(self):
+        _nonneg_int(self.value, "delay")
+
+    @property
+    def bounds(self):
+        return self.value, self.value
+
+    def sample(self, rng, horizon):
+        return np.full(horizon, self.value, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class UniformDelay:
+    """Delays drawn uniformly from the integers low..high (both included).
+
+    A new delay is drawn every ``hold`` send instants (default 1: independent per packet).
+    Independent per-packet delays reorder packets so often that the newest-wins buffer sees
+    mostly short delays; ``hold > 1`` models a route whose delay varies slowly.
+    """
+
+    low: int
+    high: int
+    hold: int = 1
+
+    def __post_init__(self):
+        _nonneg_int(self.low, "delay.low")
+        _nonneg_int(self.high, "delay.high")
+        if _nonneg_int(self.hold, "delay.hold") < 1:
+            raise ValueError(f"delay.hold: expected a whole number >= 1, got {self.hold}")
+        if self.high < self.low:
+            raise ValueError(f"delay: need low <= high, got low={self.low}, high={self.high}")
+
+    @property
+    def bounds(self):
+        return self.low, self.high
+
+    def sample(self, rng, horizon):
+        draws = rng.integers(self.low, self.high + 1, size=-(-horizon // self.hold),
+                             dtype=np.int64)
+        return np.repeat(draws, self.hold)[:horizon]
+
+
+@dataclass(frozen=True)
+class TraceDelay:
+    """Scripted delays: packet sent at k takes ``values[k]``; the trace repeats when it ends."""
+
+    values: tuple
+
+    def __post_init__(self):
+        if len(self.values) == 0:
+            raise ValueError("delay.values: expected a non-empty list of whole numbers >= 0")
+        for v in self.values:
+            _nonneg_int(v, "delay.values")
+
+    @property
+    def bounds(self):
+        return min(self.values), max(self.values)
+
+    def sample(self, rng, horizon):
+        return np.resize(np.asarray(self.values, dtype=np.int64), horizon)
+
+
+@dataclass(frozen=True)
+class NoLoss:
+    """No packet is lost."""
+
+    def sample(self, rng, horizon):
+        return np.zeros(horizon, dtype=bool)
+
+
+@dataclass(frozen=True)
+class BernoulliLoss:
+    """Each packet is lost independently with probability ``p``."""
+
+    p: float
+
+    def __post_init__(self):
+        _probability(self.p, "loss.p")
+
+    def sample(self, rng, horizon):
+        return rng.random(horizon) < self.p
+
+
+@dataclass(frozen=True)
+class GilbertElliottLoss:
+    """Two-state Markov (Gilbert-Elliott) bursts, one transition per sample.
+
+    Parameters
+    ----------
+    p_good_bad, p_bad_good : float
+        Transition probabilities good→bad and bad→good per sample.
+    loss_good, loss_bad : float
+        Loss probability in each state (default 0 and 1: the classic Gilbert model).
+    """
+
+    p_good_bad: float
+    p_bad_good: float
+    loss_good: float = 0.0
+    loss_bad: float = 1.0
+
+    def __post_init__(self):
+        for name in ("p_good_bad", "p_bad_good", "loss_good", "loss_bad"):
+            _probability(getattr(self, name), f"loss.{name}")
+
+    def sample(self, rng, horizon):
+        flips = rng.random(horizon)
+        draws = rng.random(horizon)
+        lost = np.empty(horizon, dtype=bool)
+        bad = False
+        for k in range(horizon):
+            bad = flips[k] >= self.p_bad_good if bad else flips[k] < self.p_good_bad
+            lost[k] = draws[k] < (self.loss_bad if bad else self.loss_good)
+        return lost
+
+
+@dataclass(frozen=True)
+class TraceLoss:
+    """Scripted losses: packet sent at k is lost when ``lost[k]``; the trace repeats."""
+
+    lost: tuple
+
+    def __post_init__(self):
+        if len(self.lost) == 0 or not all(isinstance(v, (bool, np.bool_)) for v in self.lost):
+            raise ValueError("loss.lost: expected a non-empty list of true/false")
+
+    def sample(self, rng, horizon):
+        return np.resize(np.asarray(self.lost, dtype=bool), horizon)
+
+
+@dataclass
+class Packet:
+    """One transmission: its timestamp (= send step), payload and fate."""
+
+    timestamp: int
+    payload: object
+    arrival: int | None  # None: lost
+    discarded: bool = False  # arrived after a newer packet (disorder)
+    delay_at_receiver: int | None = None  # k − T measured right after its arrival
+
+    @property
+    def lost(self):
+        return self.arrival is None
+
+
+@dataclass
+class ReceiverBuffer:
+    """Receiver-side buffer of Assumption 2 (newest timestamp wins).
+
+    Examples
+    --------
+    >>> buf = ReceiverBuffer()
+    >>> buf.receive([Packet(3, "new", 4)], 4); buf.receive([Packet(2, "old", 5)], 5)
+    >>> buf.timestamp, buf.payload, buf.disorder, buf.delay(5)
+    (3, 'new', 1, 2)
+    """
+
+    timestamp: int | None = None
+    payload: object = None
+    received: int = 0
+    disorder: int = 0
+
+    def receive(self, packets, k):
+        """Take every packet arriving at step ``k``; older than the stored one is discarded."""
+        for pkt in packets:
+            self.received += 1
+            if self.timestamp is not None and pkt.timestamp <= self.timestamp:
+                pkt.discarded = True
+                self.disorder += 1
+            else:
+                self.timestamp = pkt.timestamp
+                self.payload = pkt.payload
+        for pkt in packets:
+            pkt.delay_at_receiver = k - self.timestamp
+
+    def delay(self, k):
+        """Measured delay d_k = k − T (Section 2.2); ``None`` before the first packet."""
+        return None if self.timestamp is None else k - self.timestamp
+
+
+class Link:
+    """One network link with per-instant delays and losses drawn from ``seed``.
+
+    Parameters
+    ----------
+    delay : ConstantDelay | UniformDelay | TraceDelay
+        Transmission delay model (whole samples).
+    loss : NoLoss | BernoulliLoss | GilbertElliottLoss | TraceLoss
+        Loss model.
+    max_consecutive_losses : int
+        Hard cap N (5): after N consecutive lost packets the next one gets through.
+    horizon : int
+        Number of send instants to draw for (the run length in samples).
+    seed : int | numpy.random.SeedSequence
+        Randomness for this link only.
+    bounds : (int, int), optional
+        Declared (h_1, h_2); default (5): (min delay, N + max delay).
+    name : str
+        "sc" or "ca", used in reports.
+
+    Examples
+    --------
+    >>> link = Link(ConstantDelay(1), TraceLoss((False, True, True, False)), 2, horizon=4)
+    >>> buf = ReceiverBuffer()
+    >>> d = []
+    >>> for k in range(5):
+    ...     if k < 4:
+    ...         _ = link.send(k, k)
+    ...     buf.receive(link.deliver(k), k)
+    ...     d.append(buf.delay(k))
+    >>> d[1:]
+    [1, 2, 3, 1]
+    """
+
+    def __init__(self, delay, loss, max_consecutive_losses, horizon, seed=0, bounds=None,
+                 name="link"):
+        self.name = name
+        self.max_consecutive_losses = _nonneg_int(max_consecutive_losses,
+                                                  f"network.{name}.max_consecutive_losses")
+        rng = np.random.default_rng(seed)
+        self.delays = delay.sample(rng, horizon)
+        self.loss_draws = loss.sample(rng, horizon)
+        lo, hi = delay.bounds
+        self.bounds = (lo, self.max_consecutive_losses + hi) if bounds is None else tuple(bounds)
+        if not 0 <= self.bounds[0] <= self.bounds[1]:
+            raise ValueError(f"network.{name}: declared bounds need 0 <= h1 <= h2, got {bounds}")
+        self.packets: list[Packet] = []
+        self._send_steps: list[int] = []
+        self._in_flight: dict[int, list[Packet]] = {}
+        self._run_of_losses = 0
+
+    @property
+    def transmissions(self):
+        return len(self.packets)
+
+    @property
+    def lost(self):
+        return sum(p.lost for p in self.packets)
+
+    def send(self, k, payload):
+        """Send ``payload`` with timestamp ``k``; returns the :class:`Packet`."""
+        lost = bool(self.loss_draws[k]) and self._run_of_losses < self.max_consecutive_losses
+        self._run_of_losses = self._run_of_losses + 1 if lost else 0
+        pkt = Packet(k, payload, None if lost else k + int(self.delays[k]))
+        self.packets.append(pkt)
+        self._send_steps.append(k)
+        if not lost:
+            self._in_flight.setdefault(pkt.arrival, []).append(pkt)
+        return pkt
+
+    def deliver(self, k):
+        """Packets arriving at step ``k``, oldest timestamp first."""
+        return self._in_flight.pop(k, [])
+
+    def bound_violated(self, k, timestamp):
+        """True when no delay in the declared [h_1, h_2] explains the buffer's value at ``k``.
+
+        The buffer holds the packet sent at T; the sender held that value until its next send
+        s, so every delay in [k − s + 1, k − T] is consistent with it (notes, section 6).
+        """
+        h1, h2 = self.bounds
+        if timestamp is not None and k - timestamp < h1:
+            return True
+        i = 0 if timestamp is None else bisect_right(self._send_steps, timestamp)
+        if i < len(self._send_steps) and self._send_steps[i] <= k:
+            return k - self._send_steps[i] + 1 > h2
+        return False

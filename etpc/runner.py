@@ -1,0 +1,152 @@
+"""From a validated scenario to the objects of one run, and the runs of a scenario.
+
+The same scenario builds every controller kind against the same network and disturbance
+realisations: the links and ω_u are seeded from ``run.seed`` through independent child seeds
+(SC link, CA link, disturbance), and delays/losses are drawn per send instant (see
+:mod:`etpc.network`). ``delayfree`` replaces both links by ideal ones (no delay, no loss).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import network as nw
+from .controller import make_controller
+from .event_trigger import EventTrigger
+from .model import Gains, Plant
+from .simulate import LinearPlant, Signals, closed_loop
+
+__all__ = ["plant_from", "gains_from", "links_from", "signals_from", "RunParts", "build_run",
+           "simulate_scenario", "simulate_all", "steps_of"]
+
+
+def plant_from(scn):
+    """The :class:`Plant` of a scenario (F defaults to B, C_s to C)."""
+    p = scn["plant"]
+    return Plant(A=p["A"], B=p["B"], F=p["B"] if p["F"] is None else p["F"], C=p["C"],
+                 Cs=p["C"] if p["Cs"] is None else p["Cs"], Ts=p["Ts"], Aw=p["Aw"], Cw=p["Cw"])
+
+
+def gains_from(scn):
+    c = scn["controller"]
+    return Gains(c["K"], c["L"], None if c["k_w"] == "auto" else c["k_w"])
+
+
+def steps_of(scn):
+    return int(round(scn["run"]["duration"] / scn["plant"]["Ts"]))
+
+
+def _seeds(scn):
+    return np.random.SeedSequence(scn["run"]["seed"]).spawn(3)
+
+
+def _delay_model(spec):
+    kind = spec["kind"]
+    if kind == "constant":
+        return nw.ConstantDelay(spec["value"])
+    if kind == "uniform":
+        return nw.UniformDelay(spec["low"], spec["high"], spec.get("hold", 1))
+    return nw.TraceDelay(tuple(spec["values"]))
+
+
+def _loss_model(spec):
+    args = {k: (tuple(v) if isinstance(v, list) else v) for k, v in spec.items() if k != "kind"}
+    return {"none": nw.NoLoss, "bernoulli": nw.BernoulliLoss,
+            "gilbert_elliott": nw.GilbertElliottLoss, "trace": nw.TraceLoss}[spec["kind"]](**args)
+
+
+def links_from(scn, ideal=False):
+    """(SC link, CA link) of a scenario; ``ideal``: no delay, no loss (delay-free case)."""
+    steps = steps_of(scn)
+    out = []
+    for name, seed in zip(("sc", "ca"), _seeds(scn)[:2]):
+        spec = scn["network"][name]
+        if ideal:
+            out.append(nw.Link(nw.ConstantDelay(0), nw.NoLoss(), 0, steps, seed, (0, 0), name))
+            continue
+        bounds = None if spec["bounds"] == "auto" else spec["bounds"]
+        out.append(nw.Link(_delay_model(spec["delay"]), _loss_model(spec["loss"]),
+                           spec["max_consecutive_losses"], steps, seed, bounds, name))
+    return tuple(out)
+
+
+def _piecewise(steps_spec, t, dim, name):
+    out = np.zeros((len(t), dim))
+    for start, value in steps_spec:
+        v = np.asarray(value, dtype=float).reshape(-1)
+        if v.size not in (1, dim):
+            raise ValueError(f"{name}: values need {dim} entries, got {v.size}")
+        out[t >= start - 1e-12] = v
+    return out
+
+
+def signals_from(scn, plant):
+    """Reference r_k, known disturbance ω_k and unknown ω_{u,k} over the run."""
+    steps = steps_of(scn)
+    t = np.arange(steps) * plant.Ts
+    ref = scn["reference"]
+    scale = np.pi / 180 if ref["units"] == "deg" else 1.0
+    if ref["kind"] == "constant":
+        r = _piecewise([[0.0, ref["value"]]], t, plant.ps, "reference.value")
+    elif ref["kind"] == "steps":
+        r = _piecewise(ref["steps"], t, plant.ps, "reference.steps")
+    else:
+        phase = np.mod(t, ref["period"]) < ref["period"] / 2
+        r = np.where(phase, ref["amplitude"], -ref["amplitude"])[:, None] * np.ones(plant.ps)
+    dist = scn["disturbance"]
+    omega = _piecewise(dist["steps"], t, plant.q, "disturbance.steps")
+    rng = np.random.default_rng(_seeds(scn)[2])
+    hold = dist["unknown_hold"]
+    draws = rng.uniform(-1, 1, size=(-(-steps // hold), plant.q)) * dist["unknown_amplitude"]
+    omega_u = np.repeat(draws, hold, axis=0)[:steps]
+    return Signals(r * scale, omega, omega_u)
+
+
+@dataclass
+class RunParts:
+    """Everything one run needs; ``closed_loop(**parts.loop_args())`` runs it."""
+
+    kind: str
+    plant: Plant
+    controller: object
+    sensor_trigger: EventTrigger
+    sc_link: nw.Link
+    ca_link: nw.Link
+    signals: Signals
+    x0: np.ndarray
+    divergence_bound: float
+
+
+def build_run(scn, kind):
+    """Build the parts of one run of ``kind`` from a validated scenario."""
+    plant = plant_from(scn)
+    sc_link, ca_link = links_from(scn, ideal=(kind == "delayfree"))
+    trig = scn["trigger"]
+    controller = make_controller(kind, plant, gains_from(scn), sc_link.bounds, ca_link.bounds,
+                                 trig["sigma_u"], trig["omega_u"],
+                                 scn["controller"]["applied_inputs"])
+    sensor = EventTrigger(plant.p, trig["sigma_y"], trig["omega_y"], "trigger.y")
+    x0 = np.zeros(plant.n) if scn["plant"]["x0"] is None else np.asarray(scn["plant"]["x0"])
+    if x0.size != plant.n:
+        raise ValueError(f"plant.x0: expected {plant.n} entries, got {x0.size}")
+    return RunParts(kind, plant, controller, sensor, sc_link, ca_link, signals_from(scn, plant),
+                    x0.reshape(plant.n).astype(float), scn["run"]["divergence_bound"])
+
+
+def simulate_scenario(scn, kind, observers=(), plant_sim=None):
+    """Run one controller kind of a scenario on the linear plant (or ``plant_sim``)."""
+    parts = build_run(scn, kind)
+    plant_sim = LinearPlant(parts.plant, parts.x0) if plant_sim is None else plant_sim
+    return closed_loop(plant_sim, parts.controller, parts.sensor_trigger, parts.sc_link,
+                       parts.ca_link, parts.signals, parts.divergence_bound, observers, kind)
+
+
+def simulate_all(scn, observers_for=None):
+    """Every kind listed in ``controller.kind``: {kind: SimResult}."""
+    results = {}
+    for kind in scn["controller"]["kind"]:
+        observers = observers_for(kind) if observers_for else ()
+        results[kind] = simulate_scenario(scn, kind, observers)
+    return results

@@ -1,0 +1,426 @@
+"""Scenarios: TOML files that say everything about a run, validated before anything runs.
+
+A scenario is a TOML table with the sections of :data:`SCHEMA` (plant, controller, trigger,
+network.sc, network.ca, reference, disturbance, run, and the sections other packages register
+with :func:`register_section`, e.g. ``design`` and ``testbed``). Every key is checked: an
+unknown key or a bad value raises :class:`ScenarioError` naming the dotted key and what it
+accepts, so a run never starts on a half-valid scenario.
+
+Built-in scenarios are TOML files shipped in ``etpc/scenarios`` and in the folders other
+packages add with :func:`register_scenario_dir`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "ScenarioError", "Field", "SCHEMA", "load_scenario", "builtin_scenarios", "apply_override",
+    "validate", "register_section", "register_scenario_dir", "find_scenario", "schema_rows",
+]
+
+
+class ScenarioError(ValueError):
+    """A scenario key that is unknown or has a bad value; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One scenario key: a checker that returns the normalised value, a default and a doc."""
+
+    check: object
+    default: object = None
+    doc: str = ""
+    accepts: str = ""
+    required: bool = False
+
+
+# --- checkers: each returns the normalised value or raises ValueError("what it accepts") ----
+
+def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError
+        if v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
+            raise ValueError
+        return float(v)
+    return check
+
+
+def _integer(lo=0):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ValueError
+        return v
+    return check
+
+
+def _choice(*options):
+    def check(v):
+        if v not in options:
+            raise ValueError
+        return v
+    return check
+
+
+def _matrix(v):
+    arr = np.array(v, dtype=float)
+    if arr.ndim > 2 or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise ValueError
+    return arr.tolist()
+
+
+def _optional_matrix(v):
+    return None if v is None else _matrix(v)
+
+
+def _k_w(v):
+    return v if v == "auto" else _matrix(v)
+
+
+def _kinds(v):
+    from .controller import KINDS
+    kinds = [v] if isinstance(v, str) else v
+    if not isinstance(kinds, list) or not kinds or any(k not in KINDS for k in kinds):
+        raise ValueError
+    if len(set(kinds)) != len(kinds):
+        raise ValueError
+    return kinds
+
+
+def _bool(v):
+    if not isinstance(v, bool):
+        raise ValueError
+    return v
+
+
+def _string(v):
+    if not isinstance(v, str):
+        raise ValueError
+    return v
+
+
+def _bounds(v):
+    if v == "auto":
+        return v
+    if (not isinstance(v, list) or len(v) != 2 or any(isinstance(h, bool) or not isinstance(h, int)
+                                                      for h in v) or not 0 <= v[0] <= v[1]):
+        raise ValueError
+    return v
+
+
+def _delay(v):
+    """int (constant), [low, high] (uniform) or a table {kind = ..., ...}."""
+    from . import network as nw
+    if isinstance(v, int) and not isinstance(v, bool):
+        return _delay({"kind": "constant", "value": v})
+    if isinstance(v, list):
+        if len(v) != 2:
+            raise ValueError
+        return _delay({"kind": "uniform", "low": v[0], "high": v[1]})
+    if not isinstance(v, dict):
+        raise ValueError
+    v = dict(v)
+    kind = v.pop("kind", None)
+    makers = {"constant": (nw.ConstantDelay, ("value",), ()),
+              "uniform": (nw.UniformDelay, ("low", "high"), ("hold",)),
+              "trace": (nw.TraceDelay, ("values",), ())}
+    if kind not in makers:
+        raise ValueError
+    cls, required, optional = makers[kind]
+    if not set(required) <= set(v) <= set(required) | set(optional):
+        raise ValueError
+    cls(**{key: tuple(val) if isinstance(val, list) else val for key, val in v.items()})
+    return {"kind": kind, **v}
+
+
+def _loss(v):
+    """"none" or a table {kind = "bernoulli"|"gilbert_elliott"|"trace", ...}."""
+    from . import network as nw
+    if v == "none":
+        return {"kind": "none"}
+    if not isinstance(v, dict):
+        raise ValueError
+    v = dict(v)
+    kind = v.pop("kind", None)
+    makers = {"none": (nw.NoLoss, (), ()),
+              "bernoulli": (nw.BernoulliLoss, ("p",), ()),
+              "gilbert_elliott": (nw.GilbertElliottLoss, ("p_good_bad", "p_bad_good"),
+                                  ("loss_good", "loss_bad")),
+              "trace": (nw.TraceLoss, ("lost",), ())}
+    if kind not in makers:
+        raise ValueError
+    cls, required, optional = makers[kind]
+    if not set(required) <= set(v) <= set(required) | set(optional):
+        raise ValueError
+    cls(**{key: tuple(val) if isinstance(val, list) else val for key, val in v.items()})
+    return {"kind": kind, **v}
+
+
+def _times_values(v):
+    """[[t0, v0], [t1, v1], ...] with increasing times, values scalars or lists."""
+    if not isinstance(v, list) or not v:
+        raise ValueError
+    out = []
+    for item in v:
+        if not isinstance(item, list) or len(item) != 2:
+            raise ValueError
+        t = _number(lo=0)(item[0])
+        out.append([t, _matrix(item[1])])
+    if any(b[0] <= a[0] for a, b in zip(out, out[1:])):
+        raise ValueError
+    return out
+
+
+def _link_section(name):
+    return {
+        "delay": Field(_delay, 0, f"transmission delay of each {name} packet, in samples",
+                       "a whole number (constant), [low, high] (uniform integers), or "
+                       "{kind = \"constant\", value} | {kind = \"uniform\", low, high[, hold]} | "
+                       "{kind = \"trace\", values}"),
+        "loss": Field(_loss, {"kind": "none"}, f"packet loss on the {name} link",
+                      "\"none\" or {kind = \"bernoulli\", p} | {kind = \"gilbert_elliott\", "
+                      "p_good_bad, p_bad_good[, loss_good, loss_bad]} | "
+                      "{kind = \"trace\", lost = [true/false, ...]}"),
+        "max_consecutive_losses": Field(_integer(0), 0, "hard cap N on consecutive lost packets "
+                                        "(must be >= 1 for a lossy link)", "a whole number >= 0"),
+        "bounds": Field(_bounds, "auto",
+                        "declared delay bounds [h1, h2] of Assumption 3; auto: eq. (5)",
+                        "\"auto\" or [h1, h2] with 0 <= h1 <= h2"),
+    }
+
+
+SCHEMA = {
+    "name": Field(_string, None, "scenario name", "a string"),
+    "description": Field(_string, "", "one line shown by `etpc list`", "a string"),
+    "plant": {
+        "A": Field(_matrix, None, "state matrix A (n x n), must be invertible", "a matrix",
+                   required=True),
+        "B": Field(_matrix, None, "input matrix B (n x m)", "a matrix", required=True),
+        "F": Field(_optional_matrix, None, "disturbance matrix F (n x q); default B",
+                   "a matrix"),
+        "C": Field(_matrix, None, "measured output C (p x n)", "a matrix", required=True),
+        "Cs": Field(_optional_matrix, None, "controlled output C_s (p_s x n); default C",
+                    "a matrix"),
+        "Ts": Field(_number(0, lo_open=True), None, "sampling period, s", "a number > 0",
+                    required=True),
+        "Aw": Field(_optional_matrix, None, "exosystem A_w (r x r); default I_q (steps)",
+                    "a matrix"),
+        "Cw": Field(_optional_matrix, None, "exosystem C_w (q x r); default I_q", "a matrix"),
+        "x0": Field(_optional_matrix, None, "initial plant state; default zeros", "a vector"),
+    },
+    "controller": {
+        "kind": Field(_kinds, ["proposed"], "controller kind, or a list of kinds to compare",
+                      "\"proposed\", \"nocomp\", \"delayfree\", or a list of them"),
+        "K": Field(_matrix, None, "state-feedback gain K (m x n)", "a matrix", required=True),
+        "L": Field(_matrix, None, "ESO gain ℒ ((n+r) x p)", "a matrix", required=True),
+        "k_w": Field(_k_w, "auto", "disturbance gain K_w; auto: steady-state condition",
+                     "\"auto\" or a matrix (m x q)"),
+        "paper_k_w": Field(_optional_matrix, None,
+                           "the paper's printed K_w, reported beside ours (not used)", "a matrix"),
+        "applied_inputs": Field(_choice("oracle", "acknowledged"), "oracle",
+                                "where Ω_k's applied inputs come from (notes, section 7)",
+                                "\"oracle\" or \"acknowledged\""),
+    },
+    "trigger": {
+        "sigma_u": Field(_number(0), 0.0, "σ_u of (9); 0 = time-triggered", "a number >= 0"),
+        "sigma_y": Field(_number(0), 0.0, "σ_y of (19); 0 = time-triggered", "a number >= 0"),
+        "omega_u": Field(_matrix, 1.0, "Ω_u of (9) (m x m, positive definite)", "a matrix"),
+        "omega_y": Field(_matrix, 1.0, "Ω_y of (19) (p x p, positive definite)", "a matrix"),
+    },
+    "network": {"sc": _link_section("sensor→controller"),
+                "ca": _link_section("controller→actuator")},
+    "reference": {
+        "kind": Field(_choice("constant", "steps", "square"), "constant",
+                      "set-point shape for y_s", "\"constant\", \"steps\" or \"square\""),
+        "value": Field(_matrix, 0.0, "constant: the set-point", "a number or vector"),
+        "steps": Field(_times_values, [[0.0, [[0.0]]]], "steps: [[t, value], ...]",
+                       "a list of [time >= 0, value], times increasing"),
+        "amplitude": Field(_number(), 0.0, "square: ± amplitude", "a number"),
+        "period": Field(_number(0, lo_open=True), 40.0, "square: period, s", "a number > 0"),
+        "units": Field(_choice("rad", "deg", "raw"), "raw",
+                       "units of the reference values (deg are converted to rad)",
+                       "\"raw\", \"rad\" or \"deg\""),
+    },
+    "disturbance": {
+        "steps": Field(_times_values, [[0.0, [[0.0]]]],
+                       "known-dynamics component ω_k as steps [[t, value], ...]",
+                       "a list of [time >= 0, value], times increasing"),
+        "unknown_amplitude": Field(_number(0), 0.0,
+                                   "ω_u: uniform random in ±amplitude (seeded)", "a number >= 0"),
+        "unknown_hold": Field(_integer(1), 1, "ω_u: samples each random value is held",
+                              "a whole number >= 1"),
+    },
+    "run": {
+        "duration": Field(_number(0, lo_open=True), 60.0, "run length, s", "a number > 0"),
+        "seed": Field(_integer(0), 0, "seed of every random draw", "a whole number >= 0"),
+        "divergence_bound": Field(_number(0, lo_open=True), 1e3,
+                                  "stop the run (stable = false) when |x| exceeds it",
+                                  "a number > 0"),
+    },
+}
+
+_SCENARIO_DIRS = [Path(__file__).parent / "scenarios"]
+
+
+def register_section(name, spec):
+    """Add a top-level section (dict of :class:`Field`) that other packages understand."""
+    SCHEMA[name] = spec
+
+
+def register_scenario_dir(path):
+    """Add a folder of built-in ``*.toml`` scenarios."""
+    path = Path(path)
+    if path not in _SCENARIO_DIRS:
+        _SCENARIO_DIRS.append(path)
+
+
+PLUGIN_MODULES = ("design.schema", "testbed.schema")
+
+
+def _load_plugins():
+    """Import the extensions' schema modules, which call :func:`register_section` and
+    :func:`register_scenario_dir`; they are light (no MuJoCo, no cvxpy)."""
+    import importlib
+    for name in PLUGIN_MODULES:
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if not (exc.name and name.startswith(exc.name)):
+                raise
+
+
+def validate(raw, spec=None, prefix=""):
+    """Return ``raw`` with every key checked and every default filled in.
+
+    Raises
+    ------
+    ScenarioError
+        For the first unknown key or bad value, naming the dotted key.
+    """
+    spec = SCHEMA if spec is None else spec
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'}: expected a table")
+    unknown = sorted(set(raw) - set(spec))
+    if unknown:
+        where = f"under '{prefix.rstrip('.')}'" if prefix else "at the top level"
+        raise ScenarioError(f"unknown key '{prefix}{unknown[0]}'; accepted {where}: "
+                            f"{', '.join(sorted(spec))}")
+    out = {}
+    for key, sub in spec.items():
+        dotted = prefix + key
+        if isinstance(sub, dict):
+            out[key] = validate(raw.get(key, {}), sub, dotted + ".")
+            continue
+        if key not in raw:
+            if sub.required:
+                raise ScenarioError(f"{dotted}: required; accepts {sub.accepts}")
+            out[key] = copy.deepcopy(sub.default)
+            continue
+        try:
+            out[key] = sub.check(raw[key])
+        except (ValueError, TypeError):
+            raise ScenarioError(f"{dotted}: got {raw[key]!r}; accepts {sub.accepts}") from None
+    return out
+
+
+def parse_value(text):
+    """A ``--set`` value: any TOML value (number, string, array, inline table) or a bare word."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_override(raw, dotted, value):
+    """Set ``raw[dotted]`` (creating tables) from a ``--set KEY=VALUE`` string value."""
+    keys = dotted.split(".")
+    if not all(keys):
+        raise ScenarioError(f"--set: bad key {dotted!r}; use dotted names like trigger.sigma_u")
+    node = raw
+    for key in keys[:-1]:
+        nxt = node.setdefault(key, {})
+        if not isinstance(nxt, dict):
+            raise ScenarioError(f"--set {dotted}: '{key}' is a value, not a table")
+        node = nxt
+    node[keys[-1]] = parse_value(value) if isinstance(value, str) else value
+
+
+def builtin_scenarios():
+    """Mapping name -> path of every built-in scenario."""
+    _load_plugins()
+    out = {}
+    for folder in _SCENARIO_DIRS:
+        for path in sorted(folder.glob("*.toml")):
+            out.setdefault(path.stem, path)
+    return out
+
+
+def find_scenario(name_or_path):
+    """Path of a built-in scenario name or of a TOML file."""
+    builtins = builtin_scenarios()
+    if name_or_path in builtins:
+        return builtins[name_or_path]
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"SCENARIO: no file {name_or_path!r}")
+        return path
+    raise ScenarioError(f"SCENARIO: {name_or_path!r} is neither a built-in "
+                        f"({', '.join(sorted(builtins))}) nor a .toml file")
+
+
+def load_scenario(name_or_path, overrides=()):
+    """Read, override and validate a scenario.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        Built-in name (``etpc list``) or TOML path.
+    overrides : sequence of (dotted key, value)
+        Applied before validation; string values are parsed as TOML values.
+
+    Returns
+    -------
+    dict
+        The validated scenario, every default filled in; ``scenario["name"]`` is set.
+
+    Examples
+    --------
+    >>> s = load_scenario("example2", [("trigger.sigma_u", "0.1")])
+    >>> s["trigger"]["sigma_u"], s["network"]["sc"]["delay"]["kind"]
+    (0.1, 'uniform')
+    """
+    path = find_scenario(str(name_or_path))
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    return load_raw(raw, overrides, default_name=path.stem)
+
+
+def load_raw(raw, overrides=(), default_name="scenario"):
+    """Validate an already-parsed scenario table (see :func:`load_scenario`)."""
+    _load_plugins()
+    raw = copy.deepcopy(raw)
+    for key, value in overrides:
+        apply_override(raw, key, value)
+    scn = validate(raw)
+    scn["name"] = scn["name"] or default_name
+    return scn
+
+
+def schema_rows(spec=None, prefix=""):
+    """(dotted key, default, accepts, doc) for every key: the README table is made from it."""
+    spec = SCHEMA if spec is None else spec
+    for key, sub in spec.items():
+        if isinstance(sub, dict):
+            yield from schema_rows(sub, prefix + key + ".")
+        else:
+            yield prefix + key, sub.default, sub.accepts, sub.doc
