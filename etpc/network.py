@@ -297,6 +297,11 @@ class Link:
     def lost(self):
         return sum(p.lost for p in self.packets)
 
+    @property
+    def disorder(self):
+        """Packets discarded on arrival because a newer one was already there (Assumption 2)."""
+        return sum(p.discarded for p in self.packets)
+
     def send(self, k, payload):
         """Send ``payload`` with timestamp ``k``; returns the :class:`Packet`."""
         lost = bool(self.loss_draws[k]) and self._run_of_losses < self.max_consecutive_losses

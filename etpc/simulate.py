@@ -199,7 +199,9 @@ def summarize(result, Ts, settle_window=3.0):
     """Summary fields of one run (the keys of ``etpc simulate --json``).
 
     ``iae`` = Σ|y_s − r| T_s; ``steady_state_error`` = mean |y_s − r| over the last
-    ``settle_window`` seconds; rates are transmissions per sample on each link.
+    ``settle_window`` seconds; rates are transmissions per sample on each link. The links need
+    only ``bounds``, ``lost`` and ``disorder`` (a :class:`~etpc.network.Link` or the per-seed
+    tallies of :mod:`etpc.batch`).
     """
     log = result.log
     steps = len(log["k"])
@@ -227,8 +229,8 @@ def summarize(result, Ts, settle_window=3.0):
         "ca_violations": int(log["violation_ca"].sum()),
         "sc_lost": int(result.sc_link.lost),
         "ca_lost": int(result.ca_link.lost),
-        "sc_disorder": int(sum(p.discarded for p in result.sc_link.packets)),
-        "ca_disorder": int(sum(p.discarded for p in result.ca_link.packets)),
+        "sc_disorder": int(result.sc_link.disorder),
+        "ca_disorder": int(result.ca_link.disorder),
         "sc_bounds": list(result.sc_link.bounds),
         "ca_bounds": list(result.ca_link.bounds),
     }
