@@ -18,8 +18,8 @@ from .event_trigger import EventTrigger
 from .model import Gains, Plant
 from .simulate import LinearPlant, Signals, closed_loop
 
-__all__ = ["plant_from", "gains_from", "links_from", "signals_from", "RunParts", "build_run",
-           "simulate_scenario", "simulate_all", "steps_of"]
+__all__ = ["plant_from", "gains_from", "links_from", "signals_from", "unknown_disturbance",
+           "RunParts", "build_run", "simulate_scenario", "simulate_all", "steps_of"]
 
 
 def plant_from(scn):
@@ -95,13 +95,19 @@ def signals_from(scn, plant):
     else:
         phase = np.mod(t, ref["period"]) < ref["period"] / 2
         r = np.where(phase, ref["amplitude"], -ref["amplitude"])[:, None] * np.ones(plant.ps)
+    omega = _piecewise(scn["disturbance"]["steps"], t, plant.q, "disturbance.steps")
+    return Signals(r * scale, omega, unknown_disturbance(scn, plant))
+
+
+def unknown_disturbance(scn, plant):
+    """ω_{u,k} over the run: uniform in ±``unknown_amplitude``, held ``unknown_hold`` samples,
+    drawn from the disturbance child seed of ``run.seed``."""
+    steps = steps_of(scn)
     dist = scn["disturbance"]
-    omega = _piecewise(dist["steps"], t, plant.q, "disturbance.steps")
     rng = np.random.default_rng(_seeds(scn)[2])
     hold = dist["unknown_hold"]
     draws = rng.uniform(-1, 1, size=(-(-steps // hold), plant.q)) * dist["unknown_amplitude"]
-    omega_u = np.repeat(draws, hold, axis=0)[:steps]
-    return Signals(r * scale, omega, omega_u)
+    return np.repeat(draws, hold, axis=0)[:steps]
 
 
 @dataclass
