@@ -1,0 +1,355 @@
+"""Vectorised closed loop: many seeds of one linear scenario advanced together.
+
+:func:`simulate_batch` runs the loop of :mod:`etpc.simulate` for a batch of seeds at once, with
+the seed as the leading axis of every state array and boolean masks where the scalar loop
+branches (trigger fired, packet lost, packet arrived, buffer still empty, run stopped). It is
+the same loop, event for event:
+
+* the plant, controller matrices, triggers and links are those :func:`etpc.runner.build_run`
+  builds; every seed's links and ω_u come from :func:`etpc.runner.links_from` and
+  :func:`etpc.runner.signals_from`, so delays and losses are drawn per send instant with the
+  same random calls as the scalar run of that seed;
+* the ESO update (14), (16), (17) uses the controller's :class:`~etpc.gain_schedule.GainSchedule`
+  rows [Z_d, 𝒜^d ℒ, U_d, V_d], picked per seed by d = min(k − T, h_2^SC), and 𝒜 alone while the
+  buffer is empty;
+* receiver buffers keep the newest timestamp (Assumption 2); disorder, losses and the
+  bound-violation rule of :meth:`etpc.network.Link.bound_violated` are evaluated per seed.
+
+Only ``oracle`` applied inputs are batched: with ``acknowledged`` each seed's controller
+rebuilds Ω_k from its own acknowledgements, and :func:`simulate_seeds` runs the scalar loop
+instead (see :func:`batch_unsupported`). Results equal the scalar simulator's per seed up to
+floating-point rounding (the products are summed in another order, ~1e-15 relative).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .runner import build_run, links_from, simulate_scenario, unknown_disturbance
+from .simulate import SimResult, summarize
+
+__all__ = ["LinkStats", "with_seed", "batch_unsupported", "simulate_batch", "simulate_seeds"]
+
+_NEVER = np.iinfo(np.int64).max // 4  # "no later send yet" in the bound-violation rule
+
+
+@dataclass(frozen=True)
+class LinkStats:
+    """The per-seed tallies of one link that :func:`etpc.simulate.summarize` reads."""
+
+    name: str
+    bounds: tuple
+    transmissions: int
+    lost: int
+    disorder: int
+
+
+def with_seed(scn, seed):
+    """The validated scenario ``scn`` with ``run.seed = seed`` (a shallow copy)."""
+    return {**scn, "run": {**scn["run"], "seed": int(seed)}}
+
+
+def batch_unsupported(scn):
+    """Why ``scn`` cannot be batched (a short reason), or None when it can."""
+    if scn["controller"]["applied_inputs"] != "oracle":
+        return 'controller.applied_inputs = "acknowledged" rebuilds Ω_k per seed'
+    return None
+
+
+def _fires(value, held, trigger, first):
+    """Relative trigger (9)/(19) for every seed: a bool mask (first sample: all fire)."""
+    if first or trigger.sigma == 0:
+        return np.ones(len(value), dtype=bool)
+    e = value - held
+    om = trigger.omega
+    if trigger.dim == 1:
+        w = om[0, 0]
+        return ((e * w) * e)[:, 0] > trigger.sigma * ((value * w) * value)[:, 0]
+    return ((e @ om) * e).sum(axis=1) > trigger.sigma * ((value @ om) * value).sum(axis=1)
+
+
+class _BatchLink:
+    """One link for every seed: send, deliver into a newest-wins buffer, tally afterwards.
+
+    Packets in flight live in rings of ``max delay + 1`` instants (a packet sent at T arrives
+    by T + max delay, before its slot is reused), so a sample touches a few cache-resident rows.
+    Logged arrays are time-major (instant, seed).
+    """
+
+    def __init__(self, links, steps, dim):
+        self.bounds = links[0].bounds
+        self.name = links[0].name
+        self.cap = links[0].max_consecutive_losses
+        # Seed-major (B, N): building it is a plain copy, and a sample reads only senders.
+        self.delays = np.array([lk.delays for lk in links])
+        # Losses need a draw and a cap N >= 1 (Link.send); without both, skip the bookkeeping.
+        self.lossy = self.cap > 0 and any(lk.loss_draws.any() for lk in links)
+        if self.lossy:
+            self.loss_draws = np.array([lk.loss_draws for lk in links]).T.copy()
+        batch = len(links)
+        self.seeds = np.arange(batch)
+        self.dim = dim
+        self.ring = int(self.delays.max(initial=0)) + 1
+        self.arriving = np.full((self.ring, batch), -1, dtype=np.int64)  # newest timestamp
+        self.flat_arriving = self.arriving.reshape(-1)
+        # Packet contents: the payload and, last, the sender's count of sends so far (this one
+        # included), which is what the bound-violation rule needs from the sender.
+        self.payloads = np.zeros((self.ring, batch, dim + 1))
+        self.flat_payloads = self.payloads.reshape(self.ring * batch, dim + 1)
+        self.count = np.zeros(batch)
+        self.run_of_losses = np.zeros(batch, dtype=np.int64)
+        self.timestamp = np.full(batch, -1, dtype=np.int64)
+        self.packet = np.zeros((batch, dim + 1))
+        self.sent = np.zeros((steps, batch), dtype=bool)
+        self.lost = np.zeros((steps, batch), dtype=bool)
+        self.timestamps = np.zeros((steps, batch), dtype=np.int64)
+        self.counts = np.zeros((steps, batch))           # sends up to k, at the sender
+        self.counts_held = np.zeros((steps, batch))      # sends up to T, in the buffer
+
+    def send(self, k, fired, value):
+        """:meth:`etpc.network.Link.send` of ``value`` for the seeds where ``fired``."""
+        if self.lossy:
+            lost = fired & self.loss_draws[k] & (self.run_of_losses < self.cap)
+            self.run_of_losses = np.where(fired, np.where(lost, self.run_of_losses + 1, 0),
+                                          self.run_of_losses)
+            self.lost[k] = lost
+            ok = np.flatnonzero(fired & ~lost)
+        else:
+            ok = np.flatnonzero(fired)
+        # Sends come in time order: the last timestamp written at a slot is the newest.
+        steps, batch = self.sent.shape
+        slots = (self.delays.take(ok * steps + k) + k) % self.ring
+        self.flat_arriving[slots * batch + ok] = k
+        self.count += fired
+        self.counts[k] = self.count
+        slot = self.payloads[k % self.ring]
+        slot[:, :self.dim] = value
+        slot[:, self.dim] = self.count
+        self.sent[k] = fired
+
+    def deliver(self, k):
+        """Buffer (timestamps, payloads) after the arrivals at k; timestamp -1: none yet."""
+        slot = k % self.ring
+        arrived = self.arriving[slot]
+        newer = np.flatnonzero(arrived > self.timestamp)
+        self.packet[newer] = self.flat_payloads.take(
+            (arrived.take(newer) % self.ring) * len(self.seeds) + newer, axis=0)
+        self.counts_held[k] = self.packet[:, self.dim]
+        T = self.timestamps[k]
+        np.maximum(self.timestamp, arrived, out=T)
+        self.timestamp = T
+        self.arriving[slot] = -1
+        return T, self.packet[:, :self.dim]
+
+    def delays_measured(self):
+        """d_k = k − T per instant and seed, -1 before the first packet (the log's d_sc/d_ca)."""
+        T = self.timestamps
+        return np.where(T >= 0, np.arange(len(T))[:, None] - T, -1)
+
+    def violations(self):
+        """:meth:`etpc.network.Link.bound_violated` at every instant, for every seed.
+
+        With T in the buffer at k, the rule fires when T < k − h_1 fails (T > k − h_1) or when
+        some send s has T < s <= k − h_2: the sender had sent more packets by k − h_2 than by T.
+        """
+        h1, h2 = self.bounds
+        steps = len(self.sent)
+        out = np.zeros((steps, len(self.seeds)), dtype=bool)
+        if h2 < steps:
+            out[h2:] = self.counts[:steps - h2] > self.counts_held[h2:]
+        if h1 > 0:
+            T = self.timestamps
+            out |= (T >= 0) & (T > np.arange(steps)[:, None] - h1)
+        return out
+
+    def stats(self, k_done):
+        """One :class:`LinkStats` per seed, counting the first ``k_done[b]`` samples."""
+        steps, batch = self.sent.shape
+        ran = np.arange(steps)[:, None] < k_done[None, :]
+        sent = (self.sent & ran).sum(axis=0)
+        lost = (self.lost & ran).sum(axis=0)
+        # Discarded: delivered while the run ran (arrival <= k_done − 1), and the buffer held a
+        # timestamp >= its own just before (same-instant arrivals are taken oldest first).
+        t, b = np.nonzero(self.sent & ~self.lost)
+        arrival = t + self.delays[b, t]
+        late = (arrival >= 1) & (arrival < k_done[b])
+        t, b, arrival = t[late], b[late], arrival[late]
+        discarded = self.timestamps[arrival - 1, b] >= t
+        disorder = np.bincount(b[discarded], minlength=batch)
+        return [LinkStats(self.name, self.bounds, int(s), int(lo), int(d))
+                for s, lo, d in zip(sent, lost, disorder)]
+
+
+def simulate_batch(scn, kind, seeds, full_log=False):
+    """Run ``kind`` of a linear scenario for every seed at once.
+
+    Parameters
+    ----------
+    scn : dict
+        Validated scenario (:func:`etpc.scenario.load_scenario`); its ``run.seed`` is ignored.
+    kind : str
+        Controller kind (one of :data:`etpc.controller.KINDS`).
+    seeds : sequence of int
+        ``run.seed`` of each run.
+    full_log : bool
+        Keep every column of :data:`etpc.simulate.LOG_COLUMNS` plus ``x`` and ``z_hat``;
+        by default only what :func:`etpc.simulate.summarize` reads (``k``, ``y_s``, ``r``,
+        ``sc_sent``, ``ca_sent``, ``violation_sc``, ``violation_ca``).
+
+    Returns
+    -------
+    list of SimResult
+        One per seed, in order, with the same summary as ``simulate_scenario`` of that seed.
+        Logs are views into batch arrays; ``sc_link``/``ca_link`` are :class:`LinkStats`;
+        ``controller`` is the (shared) controller that carries the gains.
+
+    Raises
+    ------
+    ValueError
+        When the scenario cannot be batched (:func:`batch_unsupported`) or cannot be built.
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> scn = load_scenario("example1-varying", [("run.duration", "5")])
+    >>> runs = simulate_batch(scn, "proposed", [0, 1, 2])
+    >>> [r.summary["steps"] for r in runs]
+    [50, 50, 50]
+    """
+    reason = batch_unsupported(scn)
+    if reason is not None:
+        raise ValueError(f"simulate_batch: cannot batch this scenario: {reason}")
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds: expected at least one seed")
+    parts = build_run(with_seed(scn, seeds[0]), kind)
+    plant, ctrl, sensor = parts.plant, parts.controller, parts.sensor_trigger
+    ideal = kind == "delayfree"
+    links = [(parts.sc_link, parts.ca_link)] + [links_from(with_seed(scn, s), ideal)
+                                               for s in seeds[1:]]
+    omega_u = [parts.signals.omega_u] + [unknown_disturbance(with_seed(scn, s), plant)
+                                         for s in seeds[1:]]
+    signals = parts.signals
+    steps, batch = signals.steps, len(seeds)
+    sc = _BatchLink([lk[0] for lk in links], steps, plant.p)
+    ca = _BatchLink([lk[1] for lk in links], steps, plant.m)
+    w_all = signals.omega[:, None, :] + np.stack(omega_u, axis=1)   # (N, B, q)
+
+    n, m, p, nz = plant.n, plant.m, plant.p, plant.n + plant.r
+    W, h2 = ctrl.window, ctrl.sc_bounds[1]
+    sched = ctrl.schedule
+    # Row d <= h2: [Z_d, 𝒜^d ℒ, U_d, V_d] on [ẑ, ỹ, u-window, ū-window]; row h2 + 1: the
+    # prediction alone, for seeds whose buffer is still empty.
+    rows = np.concatenate([sched.Z, sched.AdL, sched.U, sched.V], axis=2)
+    empty = np.zeros((1, nz, rows.shape[2]))
+    empty[0, :, :nz] = plant.A_aug
+    eso = np.concatenate([rows, empty])
+    At, Bt, CCs_t = plant.A.T, plant.B.T, np.vstack([plant.C, plant.Cs]).T
+    K_t, Bz_t = ctrl.K_aug.T, ctrl.B_tilde_aug.T
+    ff = signals.r @ ctrl.N_r.T                                      # N_r r_k, (N, m)
+    Fw = w_all @ plant.F.T                                           # F w_k, (N, B, n)
+    bound = parts.divergence_bound
+
+    x = np.tile(parts.x0, (batch, 1))
+    z = np.tile(ctrl.z_hat, (batch, 1))
+    y_held = np.zeros((batch, p))
+    u_held = np.zeros((batch, m))
+    # The ESO operand [ẑ, ỹ, u-window, ū-window]; each window holds instants k−W..k−1
+    # (oldest first, zeros before 0) and shifts by one instant per sample.
+    stacked = np.zeros((batch, eso.shape[2]))
+    o_y, o_u, o_ubar, end = nz, nz + p, nz + p + W * m, nz + p + 2 * W * m
+
+    log = {"y_s": np.zeros((steps, batch, plant.ps))}
+    if full_log:
+        for key, dim in (("y", p), ("u_tilde", m), ("u", m), ("u_applied", m), ("x", n),
+                         ("z_hat", nz)):
+            log[key] = np.zeros((steps, batch, dim))
+    y_s_log = log["y_s"]
+
+    k_done = np.full(batch, steps)
+    stop_reason = [None] * batch
+    running = np.ones(batch, dtype=bool)
+    all_received = False
+    with np.errstate(all="ignore"):
+        for k in range(steps):
+            outputs = x @ CCs_t
+            y = outputs[:, :p]
+            y_s_log[k] = outputs[:, p:]
+            fired = _fires(y, y_held, sensor, k == 0)
+            y_held = np.where(fired[:, None], y, y_held)
+            sc.send(k, fired, y_held)
+            T, y_tilde = sc.deliver(k)
+            d = np.minimum(k - T, h2)
+            if not all_received:
+                d[T < 0] = h2 + 1
+                all_received = bool(T.min() >= 0)
+            if full_log:
+                log["z_hat"][k] = z
+            u_tilde = z @ K_t + ff[k]
+            fired = _fires(u_tilde, u_held, ctrl.trigger, k == 0)
+            u_held = np.where(fired[:, None], u_tilde, u_held)
+            stacked[:, :o_y] = z
+            stacked[:, o_y:o_u] = y_tilde
+            z = np.einsum("bij,bj->bi", eso.take(d, axis=0), stacked) + u_held @ Bz_t
+            ca.send(k, fired, u_held)
+            T_ca, u_applied = ca.deliver(k)
+            if W:
+                stacked[:, o_u:end - m] = stacked[:, o_u + m:end]
+                stacked[:, o_ubar - m:o_ubar] = u_held
+                stacked[:, end - m:] = u_applied
+            if full_log:
+                log["y"][k], log["u_tilde"][k], log["u"][k] = y, u_tilde, u_held
+                log["u_applied"][k], log["x"][k] = u_applied, x
+            x = x @ At + u_applied @ Bt + Fw[k]
+            # "not <=" is also true for NaN
+            if not np.abs(x).max() <= bound:
+                stopped = running & ~(np.abs(x).max(axis=1) <= bound)
+                finite = np.isfinite(x).all(axis=1)
+                for b in np.flatnonzero(stopped):
+                    why = ("plant state is not finite" if not finite[b] else
+                           f"plant state left the divergence bound {bound:g}")
+                    stop_reason[b] = f"t = {(k + 1) * plant.Ts:.2f} s: {why}"
+                k_done[stopped] = k + 1
+                running &= ~stopped
+                if not running.any():
+                    break
+                # Seeds that stopped keep computing (masks are cheaper than compaction), on
+                # zeros so that they stay finite.
+                x[~running] = 0.0
+                z[~running] = 0.0
+    log["sc_sent"], log["ca_sent"] = sc.sent, ca.sent
+    log["violation_sc"], log["violation_ca"] = sc.violations(), ca.violations()
+    if full_log:
+        log["d_sc"], log["d_ca"] = sc.delays_measured(), ca.delays_measured()
+        log["w"] = w_all
+        log["t"] = np.arange(steps) * plant.Ts
+    return _results(kind, log, signals.r, sc.stats(k_done), ca.stats(k_done), ctrl, k_done,
+                    stop_reason, plant.Ts)
+
+
+def _results(kind, log, r, sc_stats, ca_stats, ctrl, k_done, stop_reason, Ts):
+    """One SimResult per seed: logs trimmed to the samples that ran, summaries by summarize."""
+    # Seed-major copies: each run's log is then contiguous (summarize reads it many times).
+    log = {key: (val if val.ndim == 1 else np.ascontiguousarray(np.swapaxes(val, 0, 1)))
+           for key, val in log.items()}
+    out = []
+    for b, kd in enumerate(k_done):
+        seed_log = {key: (val[:kd] if val.ndim == 1 else val[b, :kd]) for key, val in log.items()}
+        seed_log["k"] = np.arange(kd)
+        seed_log["r"] = r[:kd]
+        res = SimResult(kind, seed_log, {}, sc_stats[b], ca_stats[b], ctrl, stop_reason[b])
+        res.summary = summarize(res, Ts)
+        out.append(res)
+    return out
+
+
+def simulate_seeds(scn, kind, seeds, full_log=False):
+    """Runs of ``kind`` for every seed: batched when possible, else one scalar run per seed.
+
+    Returns a list of :class:`~etpc.simulate.SimResult` (see :func:`simulate_batch`).
+    """
+    if batch_unsupported(scn) is None:
+        return simulate_batch(scn, kind, seeds, full_log)
+    return [simulate_scenario(with_seed(scn, s), kind) for s in seeds]
