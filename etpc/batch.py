@@ -18,7 +18,9 @@ the same loop, event for event:
 Only ``oracle`` applied inputs are batched: with ``acknowledged`` each seed's controller
 rebuilds Ω_k from its own acknowledgements, and :func:`simulate_seeds` runs the scalar loop
 instead (see :func:`batch_unsupported`). Results equal the scalar simulator's per seed up to
-floating-point rounding (the products are summed in another order, ~1e-15 relative).
+floating-point rounding (the products are summed in another order, ~1e-15 relative). Every
+product is an ``einsum`` over the seed axis, so a seed's results do not depend on which other
+seeds share its batch, nor on the batch size (BLAS kernels would make them depend on both).
 """
 
 from __future__ import annotations
@@ -67,7 +69,8 @@ def _fires(value, held, trigger, first):
     if trigger.dim == 1:
         w = om[0, 0]
         return ((e * w) * e)[:, 0] > trigger.sigma * ((value * w) * value)[:, 0]
-    return ((e @ om) * e).sum(axis=1) > trigger.sigma * ((value @ om) * value).sum(axis=1)
+    return (np.einsum("bi,ij,bj->b", e, om, e)
+            > trigger.sigma * np.einsum("bi,ij,bj->b", value, om, value))
 
 
 class _BatchLink:
@@ -249,7 +252,7 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     At, Bt, CCs_t = plant.A.T, plant.B.T, np.vstack([plant.C, plant.Cs]).T
     K_t, Bz_t = ctrl.K_aug.T, ctrl.B_tilde_aug.T
     ff = signals.r @ ctrl.N_r.T                                      # N_r r_k, (N, m)
-    Fw = w_all @ plant.F.T                                           # F w_k, (N, B, n)
+    Fw = np.einsum("kbi,ij->kbj", w_all, plant.F.T)                 # F w_k, (N, B, n)
     bound = parts.divergence_bound
 
     x = np.tile(parts.x0, (batch, 1))
@@ -274,7 +277,7 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     all_received = False
     with np.errstate(all="ignore"):
         for k in range(steps):
-            outputs = x @ CCs_t
+            outputs = np.einsum("bi,ij->bj", x, CCs_t)
             y = outputs[:, :p]
             y_s_log[k] = outputs[:, p:]
             fired = _fires(y, y_held, sensor, k == 0)
@@ -287,12 +290,13 @@ def simulate_batch(scn, kind, seeds, full_log=False):
                 all_received = bool(T.min() >= 0)
             if full_log:
                 log["z_hat"][k] = z
-            u_tilde = z @ K_t + ff[k]
+            u_tilde = np.einsum("bi,ij->bj", z, K_t) + ff[k]
             fired = _fires(u_tilde, u_held, ctrl.trigger, k == 0)
             u_held = np.where(fired[:, None], u_tilde, u_held)
             stacked[:, :o_y] = z
             stacked[:, o_y:o_u] = y_tilde
-            z = np.einsum("bij,bj->bi", eso.take(d, axis=0), stacked) + u_held @ Bz_t
+            z = (np.einsum("bij,bj->bi", eso.take(d, axis=0), stacked)
+                 + np.einsum("bi,ij->bj", u_held, Bz_t))
             ca.send(k, fired, u_held)
             T_ca, u_applied = ca.deliver(k)
             if W:
@@ -302,7 +306,7 @@ def simulate_batch(scn, kind, seeds, full_log=False):
             if full_log:
                 log["y"][k], log["u_tilde"][k], log["u"][k] = y, u_tilde, u_held
                 log["u_applied"][k], log["x"][k] = u_applied, x
-            x = x @ At + u_applied @ Bt + Fw[k]
+            x = np.einsum("bi,ij->bj", x, At) + np.einsum("bi,ij->bj", u_applied, Bt) + Fw[k]
             # "not <=" is also true for NaN
             if not np.abs(x).max() <= bound:
                 stopped = running & ~(np.abs(x).max(axis=1) <= bound)
