@@ -1,0 +1,107 @@
+"""The batched simulator against the scalar one, seed by seed (etpc.batch)."""
+
+import numpy as np
+import pytest
+
+from etpc.batch import batch_unsupported, simulate_batch, simulate_seeds, with_seed
+from etpc.runner import simulate_scenario
+from etpc.scenario import load_scenario
+
+LOSSY = [("network.sc.loss", "{kind = 'bernoulli', p = 0.3}"),
+         ("network.sc.max_consecutive_losses", "2"),
+         ("network.ca.loss", "{kind = 'gilbert_elliott', p_good_bad = 0.1, p_bad_good = 0.5}"),
+         ("network.ca.max_consecutive_losses", "3"),
+         ("network.sc.bounds", "[2, 3]")]          # narrower than (5): violations happen
+
+
+def _two_outputs():
+    """Example 1 measuring both states (the sensor trigger has a 2x2 weight), ESO gain by pole
+    placement, SC delays 0..2."""
+    from scipy.signal import place_poles
+    p = load_scenario("example1")["plant"]
+    A = np.array(p["A"])
+    A_aug = np.block([[A, np.array(p["B"])], [np.zeros((1, 2)), np.eye(1)]])
+    C_aug = np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    L = place_poles(A_aug.T, C_aug.T, [0.5, 0.6, 0.7]).gain_matrix.T
+    return [("plant.C", "[[1.0, 1.0], [0.0, 1.0]]"), ("controller.L", str(L.tolist())),
+            ("trigger.omega_y", "[[1.0, 0.2], [0.2, 2.0]]"), ("trigger.sigma_y", "1e-3"),
+            ("network.sc.delay", "[0, 2]")]
+
+
+TWO_OUTPUTS = _two_outputs()
+
+CASES = [
+    ("example1", "proposed", [0, 1, 3], []),
+    ("example1-varying", "proposed", [0, 1, 3, 5], []),
+    ("example1-varying", "nocomp", [0, 2], []),
+    ("example1-varying", "proposed", [0, 1, 4], LOSSY),
+    ("example1", "proposed", [0, 1], [("trigger.sigma_u", "0"), ("trigger.sigma_y", "0")]),
+    ("example1", "proposed", [0, 1], [("plant.x0", "[300, 0]"), ("run.divergence_bound", "400")]),
+    ("example1", "proposed", [0, 1], TWO_OUTPUTS),
+    ("example2", "proposed", [0, 1, 2, 7], [("run.duration", "5")]),
+    ("example2", "nocomp", [0, 1, 2, 7], [("run.duration", "5")]),
+    ("example2", "delayfree", [0, 3], [("run.duration", "5")]),
+]
+
+
+def _same_summary(a, b):
+    assert a.keys() == b.keys()
+    for key, va in a.items():
+        if isinstance(va, float):
+            assert vb_close(va, b[key]), (key, va, b[key])
+        else:
+            assert va == b[key], (key, va, b[key])
+
+
+def vb_close(a, b):
+    return (np.isnan(a) and np.isnan(b)) or abs(a - b) <= 1e-9 * max(abs(a), 1e-12)
+
+
+@pytest.mark.parametrize("name, kind, seeds, overrides", CASES,
+                         ids=[f"{c[0]}-{c[1]}-{i}" for i, c in enumerate(CASES)])
+def test_batch_equals_scalar_per_seed(name, kind, seeds, overrides):
+    scn = load_scenario(name, overrides)
+    batched = simulate_batch(scn, kind, seeds, full_log=True)
+    for seed, b in zip(seeds, batched):
+        s = simulate_scenario(with_seed(scn, seed), kind)
+        _same_summary(s.summary, b.summary)
+        assert s.stop_reason == b.stop_reason
+        for key, val in s.log.items():
+            val, other = np.asarray(val), np.asarray(b.log[key])
+            assert val.shape == other.shape, key
+            if val.dtype.kind == "f":
+                # Rounding differs (sums in another order); the loop amplifies it slowly.
+                scale = max(1.0, float(np.max(np.abs(val), initial=0)))
+                np.testing.assert_allclose(other, val, rtol=0, atol=1e-10 * scale, err_msg=key)
+            else:
+                np.testing.assert_array_equal(other, val, err_msg=key)
+
+
+def test_cases_exercise_the_events():
+    """The cases above include losses, disorder, bound violations and a stopped run."""
+    lossy = simulate_batch(load_scenario("example1-varying", LOSSY), "proposed", [0, 1, 4])
+    assert sum(r.summary["sc_lost"] + r.summary["ca_lost"] for r in lossy) > 0
+    assert sum(r.summary["sc_violations"] for r in lossy) > 0
+    assert sum(r.summary["sc_disorder"] for r in lossy) > 0
+    stopped = simulate_batch(load_scenario("example1", CASES[5][3]), "proposed", [0])
+    assert not stopped[0].summary["stable"] and stopped[0].summary["steps"] < 400
+
+
+def test_seed_does_not_depend_on_its_batch():
+    scn = load_scenario("example2", [("run.duration", "10")])
+    alone = simulate_batch(scn, "proposed", [5], full_log=True)[0]
+    among = simulate_batch(scn, "proposed", [9, 5, 3, 11, 12], full_log=True)[1]
+    assert alone.summary == among.summary
+    for key in ("y_s", "u", "z_hat", "x"):
+        np.testing.assert_array_equal(alone.log[key], among.log[key])
+
+
+def test_acknowledged_falls_back_to_the_scalar_loop():
+    scn = load_scenario("example1-varying", [("controller.applied_inputs", "acknowledged"),
+                                             ("run.duration", "5")])
+    assert batch_unsupported(scn)
+    with pytest.raises(ValueError, match="acknowledged"):
+        simulate_batch(scn, "proposed", [0])
+    runs = simulate_seeds(scn, "proposed", [0, 1])
+    for seed, run in zip([0, 1], runs):
+        assert run.summary == simulate_scenario(with_seed(scn, seed), "proposed").summary
