@@ -1,0 +1,179 @@
+"""etpc sweep: rows equal single `etpc simulate` runs; serial = local workers; resume; errors."""
+
+import csv
+import json
+
+import pytest
+
+import etpc.sweep as sweep
+from etpc.cli import main
+from etpc.sweep import SweepError, SweepPlan, parse_grid, row_columns, run_sweep
+
+SHORT = ["--set", "run.duration=3"]
+GRID = ["--grid", "trigger.sigma_u=0.001,0.01,0.1"]
+
+
+def _sweep(capsys, out, *extra):
+    code = main(["sweep", "example2", *SHORT, *GRID, "--seeds", "4", "--out", str(out), *extra])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return captured.out
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _figure_equal(cell, value):
+    if isinstance(value, str):
+        return cell == value
+    if isinstance(value, bool):
+        return cell == ("true" if value else "false")
+    if value is None:
+        return cell == ""
+    if isinstance(value, float):
+        # Batched and scalar runs sum products in another order (etpc.batch): ~1e-15 each.
+        return abs(float(cell) - value) <= 1e-9 * max(abs(value), 1e-12)
+    if isinstance(value, int):
+        return int(cell) == value
+    return json.loads(cell) == value
+
+
+def test_rows_equal_single_simulate_runs(tmp_path, capsys):
+    table = _sweep(capsys, tmp_path / "s", "--workers", "0")
+    assert "sc_rate %" in table and "proposed" in table
+    rows = _rows(tmp_path / "s" / "runs.csv")
+    assert len(rows) == 3 * 4 * 3          # sigma values x seeds x controller kinds
+    for sigma in ("0.001", "0.01", "0.1"):
+        for seed in range(4):
+            assert main(["simulate", "example2", *SHORT, "--set", f"run.seed={seed}",
+                         "--set", f"trigger.sigma_u={sigma}", "--json"]) == 0
+            runs = json.loads(capsys.readouterr().out)["runs"]
+            for kind, summary in runs.items():
+                [row] = [r for r in rows if (r["trigger.sigma_u"], r["run.seed"],
+                                             r["controller"]) == (sigma, str(seed), kind)]
+                assert row["error"] == ""
+                assert set(summary) <= set(row)
+                for key, value in summary.items():
+                    assert _figure_equal(row[key], value), (sigma, seed, kind, key)
+    summary = _rows(tmp_path / "s" / "summary.csv")
+    assert len(summary) == 9 and all(r["runs"] == "4" for r in summary)
+
+
+@pytest.mark.slow
+def test_local_workers_and_batch_size_do_not_change_a_byte(tmp_path, capsys):
+    _sweep(capsys, tmp_path / "serial", "--workers", "0")
+    _sweep(capsys, tmp_path / "dask", "--workers", "2", "--batch-size", "3")
+    for name in ("runs.csv", "summary.csv"):
+        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes()
+
+
+def test_scheduler_address_uses_that_cluster(tmp_path, capsys):
+    from dask.distributed import Client, LocalCluster
+    _sweep(capsys, tmp_path / "serial", "--workers", "0")
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        _sweep(capsys, tmp_path / "remote", "--scheduler", cluster.scheduler_address)
+        with Client(cluster) as client:     # the command left the cluster running
+            assert len(client.scheduler_info()["workers"]) == 1
+    for name in ("runs.csv", "summary.csv"):
+        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "remote" / name).read_bytes()
+
+
+def _plan(**kw):
+    grid = tuple(parse_grid(["trigger.sigma_u=0.001,0.1"]))
+    args = dict(scenario="example1-varying", overrides=(("run.duration", "4"),), grid=grid,
+                seeds=tuple(range(5)), batch_size=2)
+    args.update(kw)
+    return SweepPlan(**args)
+
+
+def test_interrupted_sweep_keeps_rows_and_resumes_to_the_same_files(tmp_path):
+    full = tmp_path / "full"
+    run_sweep(_plan(), full)
+
+    def stop_after_two(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    part = tmp_path / "part"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(_plan(), part, progress=stop_after_two)
+    kept = _rows(part / "runs.csv")
+    assert len(kept) == 4 and not (part / "summary.csv").exists()
+    # A kill in the middle of a write leaves a torn last line: it is dropped and rerun.
+    with open(part / "runs.csv", "a") as fh:
+        fh.write("0.1,4,proposed,40,4.0,0.2")
+    ran = []
+    run_sweep(_plan(), part, resume=True, progress=lambda done, total: ran.append(total))
+    assert ran[-1] == 6 - 2
+    for name in ("runs.csv", "summary.csv"):
+        assert (part / name).read_bytes() == (full / name).read_bytes()
+
+
+def test_out_and_resume_checks(tmp_path):
+    run_sweep(_plan(), tmp_path)
+    with pytest.raises(SweepError, match="--resume"):
+        run_sweep(_plan(), tmp_path)
+    with pytest.raises(SweepError, match="seeds"):
+        run_sweep(_plan(seeds=(0, 1)), tmp_path, resume=True)
+    run_sweep(_plan(batch_size=5), tmp_path, resume=True)    # nothing left to run
+
+
+def test_failing_runs_become_rows(tmp_path):
+    plan = _plan(grid=tuple(parse_grid(["controller.K=[[-0.2951, -0.4439]],[[1.0, 1.0]]"])),
+                 seeds=(0, 1))
+    summary = run_sweep(plan, tmp_path)
+    rows = _rows(tmp_path / "runs.csv")
+    bad = [r for r in rows if r["controller.K"] == "[[1.0, 1.0]]"]
+    assert len(bad) == 2 and all("not Schur" in r["error"] and r["iae"] == "" for r in bad)
+    assert all(r["error"] == "" for r in rows if r not in bad)
+    assert [s["errors"] for s in summary] == [0, 2]
+
+
+def test_testbed_runs_through_simulate_testbed(tmp_path, monkeypatch):
+    from etpc.runner import simulate_scenario
+    calls = []
+
+    def fake(scn, kind):
+        calls.append((scn["run"]["seed"], kind))
+        return simulate_scenario(scn, kind)
+
+    monkeypatch.setattr(sweep, "testbed_simulator", lambda: fake)
+    run_sweep(_plan(testbed=True, seeds=(0, 1)), tmp_path / "tb")
+    run_sweep(_plan(seeds=(0, 1)), tmp_path / "lin")
+    assert sorted(calls) == [(0, "proposed"), (0, "proposed"), (1, "proposed"), (1, "proposed")]
+    tb, lin = _rows(tmp_path / "tb" / "runs.csv"), _rows(tmp_path / "lin" / "runs.csv")
+    assert [r["sc_transmissions"] for r in tb] == [r["sc_transmissions"] for r in lin]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--grid", "trigger.sigma_u=0.1,-1"], "trigger.sigma_u"),
+    (["--grid", "trigger.sigma_u"], "--grid"),
+    (["--grid", "run.seed=1,2"], "--seeds"),
+    (["--grid", "nope.key=1"], "nope"),
+    (["--seeds", "0"], "--seeds"),
+    (["--workers", "two"], "--workers"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
+    argv = ["sweep", "example1", "--out", str(tmp_path), "--workers", "0", *args]
+    if "--seeds" not in args:
+        argv += ["--seeds", "1"]
+    if args[0] == "--workers":
+        argv.remove("0")
+        argv.remove("--workers")
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_testbed_missing_is_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sweep, "testbed_simulator", lambda: None)
+    assert main(["sweep", "example1", "--seeds", "1", "--out", str(tmp_path), "--testbed"]) == 2
+    assert capsys.readouterr().err.strip().endswith("the test-bed is not installed")
+
+
+def test_grid_values_may_hold_commas():
+    assert parse_grid(["network.sc.delay=[1,3],{kind='constant', value=2}"]) == [
+        ("network.sc.delay", ("[1,3]", "{kind='constant', value=2}"))]
+    assert row_columns(["a.b"])[:3] == ["a.b", "run.seed", "controller"]
