@@ -185,6 +185,65 @@ class _BatchLink:
                 for s, lo, d in zip(sent, lost, disorder)]
 
 
+class _BatchESO:
+    """The ESO update (14), (16), (17) of one controller for every seed: one gathered product.
+
+    Row d <= h_2^SC of the table is [Z_d, 𝒜^d ℒ, U_d, V_d, ℬ̃] (the controller's
+    :class:`~etpc.gain_schedule.GainSchedule` and ℬ̃) acting on the operand
+    [ẑ_k, ỹ, u-window, ū-window, u_k]; row h_2 + 1 is [𝒜, 0, 0, 0, ℬ̃], the prediction alone
+    while a seed's buffer is still empty. The windows hold instants k−W..k−1 (oldest first,
+    zeros before 0) and shift by one instant per sample.
+    """
+
+    def __init__(self, ctrl, batch):
+        plant, sched = ctrl.plant, ctrl.schedule
+        nz, m, p, W = plant.n + plant.r, plant.m, plant.p, ctrl.window
+        self.h2 = ctrl.sc_bounds[1]
+        rows = np.concatenate([sched.Z, sched.AdL, sched.U, sched.V], axis=2)
+        empty = np.zeros((1, nz, rows.shape[2]))
+        empty[0, :, :nz] = plant.A_aug
+        B_z = np.broadcast_to(ctrl.B_tilde_aug, (self.h2 + 2, nz, m))
+        self.table = np.concatenate([np.concatenate([rows, empty]), B_z], axis=2)
+        self.operand = np.zeros((batch, self.table.shape[2]))
+        self.m, self.W = m, W
+        self.o_y, self.o_u = nz, nz + p
+        self.o_ubar, self.end = nz + p + W * m, nz + p + 2 * W * m
+
+    def index(self, k, T):
+        """Table row of every seed: d = min(k − T, h_2^SC) (notes, section 6), or empty."""
+        d = np.minimum(k - T, self.h2)
+        d[T < 0] = self.h2 + 1
+        return d
+
+    def update(self, z, rows, y_tilde, u):
+        """ẑ_{k+1} from ẑ_k, the table rows, the buffer's ỹ and u_k."""
+        op = self.operand
+        op[:, :self.o_y] = z
+        op[:, self.o_y:self.o_u] = y_tilde
+        op[:, self.end:] = u
+        return np.einsum("bij,bj->bi", self.table.take(rows, axis=0), op)
+
+    def record(self, u, u_applied):
+        """Shift the windows: u_k and ū_k become their newest entries."""
+        if self.W:
+            op, m = self.operand, self.m
+            op[:, self.o_u:self.end - m] = op[:, self.o_u + m:self.end]
+            op[:, self.o_ubar - m:self.o_ubar] = u
+            op[:, self.end - m:self.end] = u_applied
+
+
+def _seed_inputs(scn, kind, seeds):
+    """Parts of the first seed's run, every seed's (SC, CA) links, and w_k per seed (B, N, q)."""
+    parts = build_run(with_seed(scn, seeds[0]), kind)
+    ideal = kind == "delayfree"
+    links = [(parts.sc_link, parts.ca_link)] + [links_from(with_seed(scn, s), ideal)
+                                               for s in seeds[1:]]
+    omega_u = np.array([parts.signals.omega_u]
+                       + [unknown_disturbance(with_seed(scn, s), parts.plant)
+                          for s in seeds[1:]])
+    return parts, links, parts.signals.omega + omega_u
+
+
 def simulate_batch(scn, kind, seeds, full_log=False):
     """Run ``kind`` of a linear scenario for every seed at once.
 
@@ -227,54 +286,35 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
-    parts = build_run(with_seed(scn, seeds[0]), kind)
-    plant, ctrl, sensor = parts.plant, parts.controller, parts.sensor_trigger
-    ideal = kind == "delayfree"
-    links = [(parts.sc_link, parts.ca_link)] + [links_from(with_seed(scn, s), ideal)
-                                               for s in seeds[1:]]
-    omega_u = [parts.signals.omega_u] + [unknown_disturbance(with_seed(scn, s), plant)
-                                         for s in seeds[1:]]
-    signals = parts.signals
+    parts, links, w_all = _seed_inputs(scn, kind, seeds)
+    plant, ctrl, signals = parts.plant, parts.controller, parts.signals
+    sensor = parts.sensor_trigger
     steps, batch = signals.steps, len(seeds)
-    sc = _BatchLink([lk[0] for lk in links], steps, plant.p)
-    ca = _BatchLink([lk[1] for lk in links], steps, plant.m)
-    w_all = signals.omega[:, None, :] + np.stack(omega_u, axis=1)   # (N, B, q)
-
-    n, m, p, nz = plant.n, plant.m, plant.p, plant.n + plant.r
-    W, h2 = ctrl.window, ctrl.sc_bounds[1]
-    sched = ctrl.schedule
-    # Row d <= h2: [Z_d, 𝒜^d ℒ, U_d, V_d] on [ẑ, ỹ, u-window, ū-window]; row h2 + 1: the
-    # prediction alone, for seeds whose buffer is still empty.
-    rows = np.concatenate([sched.Z, sched.AdL, sched.U, sched.V], axis=2)
-    empty = np.zeros((1, nz, rows.shape[2]))
-    empty[0, :, :nz] = plant.A_aug
-    eso = np.concatenate([rows, empty])
-    At, Bt, CCs_t = plant.A.T, plant.B.T, np.vstack([plant.C, plant.Cs]).T
-    K_t, Bz_t = ctrl.K_aug.T, ctrl.B_tilde_aug.T
+    n, m, p = plant.n, plant.m, plant.p
+    sc = _BatchLink([lk[0] for lk in links], steps, p)
+    ca = _BatchLink([lk[1] for lk in links], steps, m)
+    eso = _BatchESO(ctrl, batch)
+    AB_t, CCs_t = np.vstack([plant.A.T, plant.B.T]), np.vstack([plant.C, plant.Cs]).T
+    K_t = ctrl.K_aug.T
     ff = signals.r @ ctrl.N_r.T                                      # N_r r_k, (N, m)
-    Fw = np.einsum("kbi,ij->kbj", w_all, plant.F.T)                 # F w_k, (N, B, n)
+    Fw = np.einsum("bki,ij->kbj", w_all, plant.F.T)                 # F w_k, (N, B, n)
     bound = parts.divergence_bound
 
-    x = np.tile(parts.x0, (batch, 1))
+    xu = np.zeros((batch, n + m))   # [x_k, ū_k]: the plant update is one product on it
+    xu[:, :n] = parts.x0
+    x = xu[:, :n]
     z = np.tile(ctrl.z_hat, (batch, 1))
     y_held = np.zeros((batch, p))
     u_held = np.zeros((batch, m))
-    # The ESO operand [ẑ, ỹ, u-window, ū-window]; each window holds instants k−W..k−1
-    # (oldest first, zeros before 0) and shifts by one instant per sample.
-    stacked = np.zeros((batch, eso.shape[2]))
-    o_y, o_u, o_ubar, end = nz, nz + p, nz + p + W * m, nz + p + 2 * W * m
-
     log = {"y_s": np.zeros((steps, batch, plant.ps))}
     if full_log:
         for key, dim in (("y", p), ("u_tilde", m), ("u", m), ("u_applied", m), ("x", n),
-                         ("z_hat", nz)):
+                         ("z_hat", n + plant.r)):
             log[key] = np.zeros((steps, batch, dim))
     y_s_log = log["y_s"]
-
     k_done = np.full(batch, steps)
     stop_reason = [None] * batch
     running = np.ones(batch, dtype=bool)
-    all_received = False
     with np.errstate(all="ignore"):
         for k in range(steps):
             outputs = np.einsum("bi,ij->bj", x, CCs_t)
@@ -284,31 +324,21 @@ def simulate_batch(scn, kind, seeds, full_log=False):
             y_held = np.where(fired[:, None], y, y_held)
             sc.send(k, fired, y_held)
             T, y_tilde = sc.deliver(k)
-            d = np.minimum(k - T, h2)
-            if not all_received:
-                d[T < 0] = h2 + 1
-                all_received = bool(T.min() >= 0)
             if full_log:
                 log["z_hat"][k] = z
             u_tilde = np.einsum("bi,ij->bj", z, K_t) + ff[k]
             fired = _fires(u_tilde, u_held, ctrl.trigger, k == 0)
             u_held = np.where(fired[:, None], u_tilde, u_held)
-            stacked[:, :o_y] = z
-            stacked[:, o_y:o_u] = y_tilde
-            z = (np.einsum("bij,bj->bi", eso.take(d, axis=0), stacked)
-                 + np.einsum("bi,ij->bj", u_held, Bz_t))
+            z = eso.update(z, eso.index(k, T), y_tilde, u_held)
             ca.send(k, fired, u_held)
             T_ca, u_applied = ca.deliver(k)
-            if W:
-                stacked[:, o_u:end - m] = stacked[:, o_u + m:end]
-                stacked[:, o_ubar - m:o_ubar] = u_held
-                stacked[:, end - m:] = u_applied
+            eso.record(u_held, u_applied)
             if full_log:
                 log["y"][k], log["u_tilde"][k], log["u"][k] = y, u_tilde, u_held
                 log["u_applied"][k], log["x"][k] = u_applied, x
-            x = np.einsum("bi,ij->bj", x, At) + np.einsum("bi,ij->bj", u_applied, Bt) + Fw[k]
-            # "not <=" is also true for NaN
-            if not np.abs(x).max() <= bound:
+            xu[:, n:] = u_applied
+            xu[:, :n] = np.einsum("bi,ij->bj", xu, AB_t) + Fw[k]
+            if not np.abs(x).max() <= bound:   # "not <=" is also true for NaN
                 stopped = running & ~(np.abs(x).max(axis=1) <= bound)
                 finite = np.isfinite(x).all(axis=1)
                 for b in np.flatnonzero(stopped):
@@ -327,7 +357,7 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     log["violation_sc"], log["violation_ca"] = sc.violations(), ca.violations()
     if full_log:
         log["d_sc"], log["d_ca"] = sc.delays_measured(), ca.delays_measured()
-        log["w"] = w_all
+        log["w"] = np.swapaxes(w_all, 0, 1)
         log["t"] = np.arange(steps) * plant.Ts
     return _results(kind, log, signals.r, sc.stats(k_done), ca.stats(k_done), ctrl, k_done,
                     stop_reason, plant.Ts)

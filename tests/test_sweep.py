@@ -77,7 +77,8 @@ def test_scheduler_address_uses_that_cluster(tmp_path, capsys):
         with Client(cluster) as client:     # the command left the cluster running
             assert len(client.scheduler_info()["workers"]) == 1
     for name in ("runs.csv", "summary.csv"):
-        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "remote" / name).read_bytes()
+        serial, remote = (tmp_path / where / name for where in ("serial", "remote"))
+        assert serial.read_bytes() == remote.read_bytes()
 
 
 def _plan(**kw):
