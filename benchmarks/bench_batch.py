@@ -4,7 +4,8 @@ Controller-samples per second of the ``proposed`` controller on Example 2 (60 s 
 per run): the scalar loop (:func:`etpc.runner.simulate_scenario`, one seed after the other) and
 the batched loop (:func:`etpc.batch.simulate_batch`, 1,000 seeds at once), both end to end:
 building the links and disturbances of every seed and summarising every run included.
-Run: ``python benchmarks/bench_batch.py`` (one process, one core).
+``*_per_cpu_s`` divide by the process's CPU time instead of wall time: on a shared machine that
+is the rate of one core. Run: ``python benchmarks/bench_batch.py`` (one process, one thread).
 """
 
 from __future__ import annotations
@@ -16,25 +17,33 @@ from etpc.runner import simulate_scenario
 from etpc.scenario import load_scenario
 
 
+def _timed(run):
+    """(wall seconds, CPU seconds) of ``run()``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    run()
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
 def measure(batch=1000, duration=60.0, scalar_seeds=3):
     """Return the figures as a dict (name -> number)."""
     scn = load_scenario("example2", [("controller.kind", "proposed"),
                                      ("run.duration", str(duration))])
     steps = int(round(duration / scn["plant"]["Ts"]))
-    start = time.perf_counter()
-    for seed in range(scalar_seeds):
-        simulate_scenario(with_seed(scn, seed), "proposed")
-    t_scalar = time.perf_counter() - start
-    start = time.perf_counter()
-    simulate_batch(scn, "proposed", range(batch))
-    t_batch = time.perf_counter() - start
-    scalar_rate = scalar_seeds * steps / t_scalar
-    batch_rate = batch * steps / t_batch
-    return {"scalar_samples_per_s": scalar_rate,
-            "batch_samples_per_s": batch_rate,
+
+    def scalar():
+        for seed in range(scalar_seeds):
+            simulate_scenario(with_seed(scn, seed), "proposed")
+
+    wall_s, cpu_s = _timed(scalar)
+    wall_b, cpu_b = _timed(lambda: simulate_batch(scn, "proposed", range(batch)))
+    scalar_samples, batch_samples = scalar_seeds * steps, batch * steps
+    return {"scalar_samples_per_s": scalar_samples / wall_s,
+            "scalar_samples_per_cpu_s": scalar_samples / cpu_s,
+            "batch_samples_per_s": batch_samples / wall_b,
+            "batch_samples_per_cpu_s": batch_samples / cpu_b,
             "batch_size": batch,
-            "batch_seconds": t_batch,
-            "batch_speedup": batch_rate / scalar_rate}
+            "batch_seconds": wall_b,
+            "batch_speedup": (batch_samples / cpu_b) / (scalar_samples / cpu_s)}
 
 
 if __name__ == "__main__":

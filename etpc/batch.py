@@ -188,26 +188,36 @@ class _BatchLink:
 class _BatchESO:
     """The ESO update (14), (16), (17) of one controller for every seed: one gathered product.
 
-    Row d <= h_2^SC of the table is [Z_d, 𝒜^d ℒ, U_d, V_d, ℬ̃] (the controller's
-    :class:`~etpc.gain_schedule.GainSchedule` and ℬ̃) acting on the operand
-    [ẑ_k, ỹ, u-window, ū-window, u_k]; row h_2 + 1 is [𝒜, 0, 0, 0, ℬ̃], the prediction alone
-    while a seed's buffer is still empty. The windows hold instants k−W..k−1 (oldest first,
-    zeros before 0) and shift by one instant per sample.
+    The operand of sample k is [window, ẑ_k, ỹ, u_k], where the window holds [u_j, ū_j] for
+    j = k−W..k−1 (oldest first, zeros before 0). Row d <= h_2^SC of the table holds the
+    controller's :class:`~etpc.gain_schedule.GainSchedule` blocks on it: U_d and V_d column
+    blocks interleaved per instant, then Z_d, 𝒜^d ℒ and ℬ̃; row h_2 + 1 is [0, 𝒜, 0, ℬ̃], the
+    prediction alone while a seed's buffer is still empty.
+
+    The operand is a view sliding along a wider buffer, one instant per sample, so the window
+    never moves: each sample writes the newest [u, ū] where ẑ_k was and the next ẑ, ỹ, u after
+    it. Every ``_CHUNK`` samples the window is copied back to the buffer's start.
     """
+
+    _CHUNK = 64
 
     def __init__(self, ctrl, batch):
         plant, sched = ctrl.plant, ctrl.schedule
         nz, m, p, W = plant.n + plant.r, plant.m, plant.p, ctrl.window
         self.h2 = ctrl.sc_bounds[1]
-        rows = np.concatenate([sched.Z, sched.AdL, sched.U, sched.V], axis=2)
-        empty = np.zeros((1, nz, rows.shape[2]))
-        empty[0, :, :nz] = plant.A_aug
-        B_z = np.broadcast_to(ctrl.B_tilde_aug, (self.h2 + 2, nz, m))
-        self.table = np.concatenate([np.concatenate([rows, empty]), B_z], axis=2)
-        self.operand = np.zeros((batch, self.table.shape[2]))
-        self.m, self.W = m, W
-        self.o_y, self.o_u = nz, nz + p
-        self.o_ubar, self.end = nz + p + W * m, nz + p + 2 * W * m
+        count = self.h2 + 2
+        window = np.zeros((count, nz, W, 2 * m))
+        window[:-1, :, :, :m] = sched.U.reshape(count - 1, nz, W, m)
+        window[:-1, :, :, m:] = sched.V.reshape(count - 1, nz, W, m)
+        Z = np.concatenate([sched.Z, plant.A_aug[None]])
+        AdL = np.concatenate([sched.AdL, np.zeros((1, nz, p))])
+        B_z = np.broadcast_to(ctrl.B_tilde_aug, (count, nz, m))
+        self.table = np.concatenate([window.reshape(count, nz, 2 * W * m), Z, AdL, B_z], axis=2)
+        self.width = self.table.shape[2]
+        self.m, self.win = m, 2 * W * m
+        self.o_y, self.o_u = self.win + nz, self.win + nz + p
+        self.buffer = np.zeros((batch, self.width + 2 * m * self._CHUNK))
+        self.start = 0
 
     def index(self, k, T):
         """Table row of every seed: d = min(k − T, h_2^SC) (notes, section 6), or empty."""
@@ -217,19 +227,24 @@ class _BatchESO:
 
     def update(self, z, rows, y_tilde, u):
         """ẑ_{k+1} from ẑ_k, the table rows, the buffer's ỹ and u_k."""
-        op = self.operand
-        op[:, :self.o_y] = z
+        op = self.buffer[:, self.start:self.start + self.width]
+        op[:, self.win:self.o_y] = z
         op[:, self.o_y:self.o_u] = y_tilde
-        op[:, self.end:] = u
+        op[:, self.o_u:] = u
         return np.einsum("bij,bj->bi", self.table.take(rows, axis=0), op)
 
     def record(self, u, u_applied):
-        """Shift the windows: u_k and ū_k become their newest entries."""
-        if self.W:
-            op, m = self.operand, self.m
-            op[:, self.o_u:self.end - m] = op[:, self.o_u + m:self.end]
-            op[:, self.o_ubar - m:self.o_ubar] = u
-            op[:, self.end - m:self.end] = u_applied
+        """Append [u_k, ū_k] to the window and slide it by one instant."""
+        if not self.win:
+            return
+        m, buf = self.m, self.buffer
+        newest = self.start + self.win
+        buf[:, newest:newest + m] = u
+        buf[:, newest + m:newest + 2 * m] = u_applied
+        self.start += 2 * m
+        if self.start + self.width > buf.shape[1]:
+            buf[:, :self.win] = buf[:, self.start:self.start + self.win]
+            self.start = 0
 
 
 def _seed_inputs(scn, kind, seeds):
