@@ -5,7 +5,10 @@ Light on import: :mod:`etpc.sweep`, dask and the test-bed are imported when the 
 
 from __future__ import annotations
 
+import logging
+import math
 import os
+import signal
 import sys
 
 from .cli import CliError, add_scenario_args, parse_overrides, print_json
@@ -54,8 +57,14 @@ def open_client(workers=None, scheduler=None):
     n = (os.cpu_count() or 1) if workers is None else workers
     if n < 0:
         raise CliError(f"--workers: expected a whole number >= 0, got {workers}")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    # Workers inherit an ignored SIGINT: Ctrl-C then stops this process only, which closes
+    # the cluster in order, instead of every worker printing its own traceback.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.CRITICAL)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
@@ -92,6 +101,7 @@ def cmd_sweep(args):
         if cluster is not None:
             cluster.close()
     if args.json:
-        print_json(summary)
+        print_json([{k: None if isinstance(v, float) and math.isnan(v) else v
+                     for k, v in entry.items()} for entry in summary])
     else:
         print(summary_table(summary, plan.keys))
