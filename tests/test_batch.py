@@ -29,6 +29,13 @@ def _two_outputs():
 
 
 TWO_OUTPUTS = _two_outputs()
+# Two inputs (u-windows of width 2, a 2x2 trigger weight), varying CA delays; K and L placed
+# at {0.9, 0.92} and {0.8, 0.82, 0.85}.
+TWO_INPUTS = [("plant.B", "[[0.1035, 0.0], [0.0995, 0.08]]"), ("plant.F", "[[0.1035], [0.0995]]"),
+              ("controller.K", "[[-1.0638, -0.5797], [1.3231, -0.154]]"),
+              ("controller.L", "[[2.9085], [-2.3784], [0.9]]"),
+              ("trigger.omega_u", "[[1.0, 0.3], [0.3, 1.5]]"),
+              ("network.ca.delay", "[1, 2]"), ("network.sc.delay", "[0, 2]")]
 
 CASES = [
     ("example1", "proposed", [0, 1, 3], []),
@@ -38,6 +45,7 @@ CASES = [
     ("example1", "proposed", [0, 1], [("trigger.sigma_u", "0"), ("trigger.sigma_y", "0")]),
     ("example1", "proposed", [0, 1], [("plant.x0", "[300, 0]"), ("run.divergence_bound", "400")]),
     ("example1", "proposed", [0, 1], TWO_OUTPUTS),
+    ("example1", "proposed", [0, 1, 2], TWO_INPUTS),
     ("example2", "proposed", [0, 1, 2, 7], [("run.duration", "5")]),
     ("example2", "nocomp", [0, 1, 2, 7], [("run.duration", "5")]),
     ("example2", "delayfree", [0, 3], [("run.duration", "5")]),
@@ -85,6 +93,9 @@ def test_cases_exercise_the_events():
     assert sum(r.summary["sc_disorder"] for r in lossy) > 0
     stopped = simulate_batch(load_scenario("example1", CASES[5][3]), "proposed", [0])
     assert not stopped[0].summary["stable"] and stopped[0].summary["steps"] < 400
+    two_inputs = simulate_batch(load_scenario("example1", TWO_INPUTS), "proposed", [0],
+                                full_log=True)[0]
+    assert two_inputs.summary["stable"] and two_inputs.log["u"].shape[1] == 2
 
 
 def test_seed_does_not_depend_on_its_batch():
