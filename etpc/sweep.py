@@ -6,7 +6,10 @@ grid point and chunk of ``batch_size`` seeds; a task runs every controller kind 
 for its seeds (one batched simulation per kind, :func:`etpc.batch.simulate_seeds`, or the
 MuJoCo test-bed run by run) and returns one row per (seed, kind). A task is a pure function of
 its scenario and seeds, and a batched run does not depend on the other seeds of its batch, so a
-row is the same whether it was computed serially, on local workers or on a cluster.
+row is the same whether it was computed serially, on local workers or on a cluster. Batched and
+scalar runs of a seed agree to rounding; over long runs the loop amplifies rounding until
+triggers fire at other instants (docs/scale.md), so ``engine="scalar"`` (``--scalar``) exists
+for rows that must equal ``etpc simulate`` exactly.
 
 Rows (:func:`row_columns`): the grid keys by their dotted names (the values as written on the
 command line), ``run.seed``, ``controller``, every summary field of ``etpc simulate`` and
@@ -32,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "parse_grid", "SweepPlan", "Task", "run_task",
+__all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "SweepPlan", "Task", "run_task",
            "row_columns", "run_sweep", "summarize_rows", "summary_table", "SweepError",
            "testbed_simulator"]
 
@@ -44,6 +47,9 @@ SUMMARY_KEYS = ("steps", "duration", "sc_rate", "ca_rate", "sc_transmissions",
                 "ca_violations", "sc_lost", "ca_lost", "sc_disorder", "ca_disorder", "sc_bounds",
                 "ca_bounds", "paper_k_w")
 STAT_KEYS = ("sc_rate", "ca_rate", "iae")
+#: What runs the tasks: the batched linear simulator, the scalar one (``etpc simulate``'s, seed
+#: by seed: rows then equal its figures bit for bit), or the MuJoCo test-bed.
+ENGINES = ("batch", "scalar", "testbed")
 STATS = ("mean", "std", "min", "max", "p5", "p95")
 _FILES = ("runs.csv", "summary.csv", "sweep.json")
 
@@ -104,7 +110,7 @@ class Task:
     point: tuple          # ((dotted key, value text), ...)
     scenario: dict        # validated, with the point's overrides
     seeds: tuple
-    testbed: bool = False
+    engine: str = "batch"
 
 
 @dataclass(frozen=True)
@@ -120,8 +126,8 @@ class SweepPlan:
     grid : sequence of (str, tuple of str)
         From :func:`parse_grid`; grid points are the cartesian product, first key slowest.
     seeds : sequence of int
-    testbed : bool
-        Run on the MuJoCo test-bed instead of the linear plant.
+    engine : {"batch", "scalar", "testbed"}
+        What runs a task (:data:`ENGINES`).
     batch_size : int
         Seeds per task.
     """
@@ -130,10 +136,12 @@ class SweepPlan:
     overrides: tuple
     grid: tuple
     seeds: tuple
-    testbed: bool = False
+    engine: str = "batch"
     batch_size: int = 100
 
     def __post_init__(self):
+        if self.engine not in ENGINES:
+            raise SweepError(f"engine: expected one of {', '.join(ENGINES)}, got {self.engine!r}")
         if not self.seeds:
             raise SweepError("--seeds: expected at least 1 seed")
         if self.batch_size < 1:
@@ -159,7 +167,7 @@ class SweepPlan:
         for point, scn in zip(self.points(), scenarios):
             for i in range(0, len(self.seeds), self.batch_size):
                 out.append(Task(point, scn, tuple(self.seeds[i:i + self.batch_size]),
-                                self.testbed))
+                                self.engine))
         return out
 
     def spec(self):
@@ -167,7 +175,7 @@ class SweepPlan:
         which does not change any row."""
         return {"scenario": self.scenario, "overrides": [list(o) for o in self.overrides],
                 "grid": [[k, list(v)] for k, v in self.grid], "seeds": list(self.seeds),
-                "testbed": self.testbed}
+                "engine": self.engine}
 
 
 def row_columns(keys):
@@ -207,16 +215,18 @@ def _error(exc):
 def run_task(task):
     """Rows of one task: for each kind, for each seed (an error becomes that run's row).
 
-    Linear scenarios run batched (:func:`etpc.batch.simulate_seeds`); if the batch fails, its
-    seeds run one by one so that only the failing runs carry the error.
+    With the ``batch`` engine a kind runs as one batch (:func:`etpc.batch.simulate_seeds`); if
+    the batch fails, its seeds run one by one so that only the failing runs carry the error.
     """
     from .batch import simulate_seeds, with_seed
     from .runner import simulate_scenario
     scn = task.scenario
     rows = []
     for kind in scn["controller"]["kind"]:
-        if task.testbed:
+        if task.engine == "testbed":
             simulate = testbed_simulator() or _no_testbed
+        elif task.engine == "scalar":
+            simulate = simulate_scenario
         else:
             try:
                 results = simulate_seeds(scn, kind, task.seeds)

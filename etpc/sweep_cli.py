@@ -35,7 +35,12 @@ def register(subparsers):
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                        help="address of an existing Dask scheduler")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the CSV files")
-    p.add_argument("--testbed", action="store_true", help="run on the MuJoCo test-bed")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--testbed", action="store_const", dest="engine", const="testbed",
+                        default="batch", help="run on the MuJoCo test-bed")
+    engine.add_argument("--scalar", action="store_const", dest="engine", const="scalar",
+                        help="run seed by seed with etpc simulate's loop (rows equal its "
+                        "figures exactly; slower than the default batched loop)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in DIR, running only what is not finished")
     p.add_argument("--batch-size", type=int, default=100, metavar="N",
@@ -80,13 +85,13 @@ def cmd_sweep(args):
         raise CliError(f"--seeds: expected a whole number >= 1, got {args.seeds}")
     if args.seed_start < 0:
         raise CliError(f"--seed-start: expected a whole number >= 0, got {args.seed_start}")
-    if args.testbed and testbed_simulator() is None:
+    if args.engine == "testbed" and testbed_simulator() is None:
         raise CliError("the test-bed is not installed")
     try:
         plan = SweepPlan(args.scenario, tuple(parse_overrides(args.overrides)),
                          tuple(parse_grid(args.grid)),
                          tuple(range(args.seed_start, args.seed_start + args.seeds)),
-                         args.testbed, args.batch_size)
+                         args.engine, args.batch_size)
         plan.scenarios()  # bad values stop here, before any worker starts
     except (SweepError, ValueError) as exc:
         raise CliError(str(exc)) from None

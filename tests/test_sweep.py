@@ -25,7 +25,7 @@ def _rows(path):
         return list(csv.DictReader(fh))
 
 
-def _figure_equal(cell, value):
+def _figure_equal(cell, value, exact):
     if isinstance(value, str):
         return cell == value
     if isinstance(value, bool):
@@ -34,14 +34,17 @@ def _figure_equal(cell, value):
         return cell == ""
     if isinstance(value, float):
         # Batched and scalar runs sum products in another order (etpc.batch): ~1e-15 each.
-        return abs(float(cell) - value) <= 1e-9 * max(abs(value), 1e-12)
+        tol = 0.0 if exact else 1e-9 * max(abs(value), 1e-12)
+        return abs(float(cell) - value) <= tol
     if isinstance(value, int):
         return int(cell) == value
     return json.loads(cell) == value
 
 
-def test_rows_equal_single_simulate_runs(tmp_path, capsys):
-    table = _sweep(capsys, tmp_path / "s", "--workers", "0")
+@pytest.mark.parametrize("engine", ["batch", "scalar"])
+def test_rows_equal_single_simulate_runs(tmp_path, capsys, engine):
+    table = _sweep(capsys, tmp_path / "s", "--workers", "0",
+                   *(["--scalar"] if engine == "scalar" else []))
     assert "sc_rate %" in table and "proposed" in table
     rows = _rows(tmp_path / "s" / "runs.csv")
     assert len(rows) == 3 * 4 * 3          # sigma values x seeds x controller kinds
@@ -56,7 +59,8 @@ def test_rows_equal_single_simulate_runs(tmp_path, capsys):
                 assert row["error"] == ""
                 assert set(summary) <= set(row)
                 for key, value in summary.items():
-                    assert _figure_equal(row[key], value), (sigma, seed, kind, key)
+                    assert _figure_equal(row[key], value, engine == "scalar"), (
+                        sigma, seed, kind, key)
     summary = _rows(tmp_path / "s" / "summary.csv")
     assert len(summary) == 9 and all(r["runs"] == "4" for r in summary)
 
@@ -141,7 +145,7 @@ def test_testbed_runs_through_simulate_testbed(tmp_path, monkeypatch):
         return simulate_scenario(scn, kind)
 
     monkeypatch.setattr(sweep, "testbed_simulator", lambda: fake)
-    run_sweep(_plan(testbed=True, seeds=(0, 1)), tmp_path / "tb")
+    run_sweep(_plan(engine="testbed", seeds=(0, 1)), tmp_path / "tb")
     run_sweep(_plan(seeds=(0, 1)), tmp_path / "lin")
     assert sorted(calls) == [(0, "proposed"), (0, "proposed"), (1, "proposed"), (1, "proposed")]
     tb, lin = _rows(tmp_path / "tb" / "runs.csv"), _rows(tmp_path / "lin" / "runs.csv")
