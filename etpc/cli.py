@@ -27,7 +27,7 @@ class CliError(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
-        raise CliError(f"{self.prog}: {message}")
+        raise CliError(message if self.prog == "etpc" else f"{self.prog}: {message}")
 
 
 def add_scenario_args(parser, json_help="print one JSON object"):

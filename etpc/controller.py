@@ -32,25 +32,41 @@ APPLIED_INPUTS = ("oracle", "acknowledged")
 
 
 class History:
-    """Ring buffer of vectors whose last ``length`` entries are readable as one window.
+    """Ring buffer of the controller outputs u_j and applied inputs ū_j, side by side.
 
-    Every value is written twice, at ``k mod L`` and ``k mod L + L``, so any window of at most
-    L consecutive instants is a contiguous slice: no copy, no concatenation per sample.
+    Row j holds [u_j, ū_j]. Every row is written twice, at ``j mod L`` and ``j mod L + L``, so
+    the rows of any L consecutive instants form one contiguous slice: the window the ESO needs
+    is a view, with no copy and no concatenation per sample.
     """
 
-    def __init__(self, length, dim):
+    def __init__(self, length, m):
         self.length = max(int(length), 1)
-        self.buf = np.zeros((2 * self.length, dim))
+        self.m = m
+        self.buf = np.zeros((2 * self.length, 2 * m))
 
-    def write(self, k, value):
-        i = k % self.length
-        self.buf[i] = value
-        self.buf[i + self.length] = value
+    def write_u(self, j, u):
+        i = j % self.length
+        self.buf[i, :self.m] = u
+        self.buf[i + self.length, :self.m] = u
+
+    def write_applied(self, j, u_applied):
+        i = j % self.length
+        self.buf[i, self.m:] = u_applied
+        self.buf[i + self.length, self.m:] = u_applied
 
     def window(self, end, size):
-        """Values at instants end−size, ..., end−1 (oldest first), flattened."""
+        """Rows of instants end−size, ..., end−1 (oldest first) as one flat view."""
         i = (end - size) % self.length
         return self.buf[i:i + size].reshape(-1)
+
+    def acknowledged_window(self, end, size, delay):
+        """Like :meth:`window`, with ū_j estimated as u_{j−delay} (a copy)."""
+        i = (end - size) % self.length
+        j = (end - size - delay) % self.length
+        out = np.empty((size, 2 * self.m))
+        out[:, :self.m] = self.buf[i:i + size, :self.m]
+        out[:, self.m:] = self.buf[j:j + size, :self.m]
+        return out.reshape(-1)
 
 
 class ETPController:
@@ -110,22 +126,23 @@ class ETPController:
         self.N_r = setpoint_feedforward(plant, self.K_z, self.art)
         # 𝒦 = [K_z, K_w C_w] acts on ẑ̄ = [ẑ; χ̂] (notes, section 1).
         self.K_aug = np.hstack([self.K_z, self.k_w @ plant.Cw])
-        self.B_tilde_aug = np.vstack([self.art.B_tilde, np.zeros((plant.r, plant.m))])[:, :]
+        self.B_tilde_aug = np.vstack([self.art.B_tilde, np.zeros((plant.r, plant.m))])
         h2_sc, h2_ca = self.sc_bounds[1], self.ca_bounds[1]
         self.window = max(h2_sc, h2_ca)
         self.schedule = gain_schedule(plant, gains.L, h2_sc, self.art, self.window)
+        # One product on the interleaved [u_j, ū_j] rows of instants k−W..k.
+        self._M = np.stack([_interleave(a, b, plant.m) for a, b in
+                            zip(*_window_matrices(self.schedule, self.B_tilde_aug, plant.m))])
         self.trigger = EventTrigger(plant.m, sigma_u, omega_u, "trigger.u")
         extra = h2_ca if applied_inputs == "acknowledged" else 0
-        self._u_hist = History(self.window + extra, plant.m)
-        self._ubar_hist = History(self.window, plant.m)
+        self._hist = History(self.window + 1 + extra, plant.m)
         self.reset()
 
     def reset(self):
         """Forget every estimate, input and acknowledgement."""
         self.z_hat = np.zeros(self.plant.n + self.plant.r)
         self.trigger.reset()
-        self._u_hist.buf[:] = 0
-        self._ubar_hist.buf[:] = 0
+        self._hist.buf[:] = 0
         self._ack_delay = self.ca_bounds[1]
         self._ack_from = None
 
@@ -155,24 +172,21 @@ class ETPController:
         z = self.z_hat
         u_tilde = self.K_aug @ z + self.N_r @ r
         u, sent = self.trigger.update(u_tilde)
-        sched = self.schedule
+        hist = self._hist
+        hist.write_u(k, u)
         if timestamp is None:
-            z_next = self.plant.A_aug @ z + self.B_tilde_aug @ u
+            self.z_hat = self.plant.A_aug @ z + self.B_tilde_aug @ u
+            return u_tilde, u, sent
+        d = k - timestamp
+        if d > self.sc_bounds[1]:
+            d = self.sc_bounds[1]
+        sched = self.schedule
+        size = self.window + 1
+        if self.applied_inputs == "oracle":
+            rows = hist.window(k + 1, size)
         else:
-            d = k - timestamp
-            h2 = self.sc_bounds[1]
-            if d > h2:
-                d = h2
-            W = self.window
-            u_win = self._u_hist.window(k, W)
-            if self.applied_inputs == "oracle":
-                ubar_win = self._ubar_hist.window(k, W)
-            else:
-                ubar_win = self._u_hist.window(k - self._acknowledged(timestamp, ack), W)
-            z_next = (sched.Z[d] @ z + sched.AdL[d] @ y_tilde + sched.U[d] @ u_win
-                      + sched.V[d] @ ubar_win + self.B_tilde_aug @ u)
-        self._u_hist.write(k, u)
-        self.z_hat = z_next
+            rows = hist.acknowledged_window(k + 1, size, self._acknowledged(timestamp, ack))
+        self.z_hat = sched.Z[d] @ z + sched.AdL[d] @ y_tilde + self._M[d] @ rows
         return u_tilde, u, sent
 
     def _acknowledged(self, timestamp, ack):
@@ -185,11 +199,31 @@ class ETPController:
 
     def record_applied(self, k, u_applied):
         """``oracle`` only: the input the actuator applied at k (handed over by the simulator)."""
-        self._ubar_hist.write(k, u_applied)
+        self._hist.write_applied(k, u_applied)
 
     @property
     def needs_applied(self):
         return self.applied_inputs == "oracle"
+
+
+def _window_matrices(schedule, B_tilde_aug, m):
+    """Per-d matrices on the input windows of instants k−W..k (oldest first, lag 0 last).
+
+    The u-window carries the Φ terms of (16) plus ℬ̃ u_k of (14) at lag 0; the applied-input
+    window carries Ω_k(d) of (17), which has no lag-0 term.
+    """
+    count, nz, _ = schedule.U.shape
+    lag0 = np.broadcast_to(B_tilde_aug, (count, nz, m))
+    on_u = np.concatenate([schedule.U, lag0], axis=2)
+    on_applied = np.concatenate([schedule.V, np.zeros((count, nz, m))], axis=2)
+    return on_u, on_applied
+
+
+def _interleave(on_u, on_applied, m):
+    """Columns ordered like History rows: [u_j, ū_j] for each instant j."""
+    nz = on_u.shape[0]
+    return np.concatenate([on_u.reshape(nz, -1, m), on_applied.reshape(nz, -1, m)],
+                          axis=2).reshape(nz, -1)
 
 
 def make_controller(kind, plant, gains, sc_bounds, ca_bounds, sigma_u, omega_u,

@@ -29,7 +29,7 @@ def event_trigger(value, last_sent, omega, sigma):
     if sigma == 0:
         return True
     e = value - last_sent
-    return bool(e @ omega @ e > sigma * (value @ omega @ value))
+    return bool(e.dot(omega.dot(e)) > sigma * value.dot(omega.dot(value)))
 
 
 class EventTrigger:
@@ -68,6 +68,7 @@ class EventTrigger:
         """Return (held value, fired) after offering ``value`` at this sample."""
         if self._first or event_trigger(value, self.held, self.omega, self.sigma):
             self._first = False
+            # A copy: the held value travels in packets and must not change with the caller's.
             self.held = np.array(value, dtype=float)
             self.count += 1
             return self.held, True

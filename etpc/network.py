@@ -277,6 +277,9 @@ class Link:
         self.name = name
         self.max_consecutive_losses = _nonneg_int(max_consecutive_losses,
                                                   f"network.{name}.max_consecutive_losses")
+        if self.max_consecutive_losses == 0 and not isinstance(loss, NoLoss):
+            raise ValueError(f"network.{name}.max_consecutive_losses: must be >= 1 when the "
+                             "link loses packets (0 would forbid every loss)")
         rng = np.random.default_rng(seed)
         self.delays = delay.sample(rng, horizon)
         self.loss_draws = loss.sample(rng, horizon)

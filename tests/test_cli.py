@@ -1,0 +1,91 @@
+"""The ``etpc`` console script: JSON shapes, logs, built-ins, and one-line errors with status 2."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from etpc.cli import main
+from etpc.scenario import builtin_scenarios, load_scenario, ScenarioError
+
+
+def _json(capsys, *argv):
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_simulate_comparison_json_and_narrowing(capsys):
+    out = _json(capsys, "simulate", "example2", "--set", "run.duration=5", "--json")
+    assert out["scenario"] == "example2"
+    assert set(out["runs"]) == {"delayfree", "nocomp", "proposed"}
+    one = _json(capsys, "simulate", "example2", "--set", "run.duration=5", "--set",
+                "controller.kind=proposed", "--json")
+    for key in ("sc_rate", "ca_rate", "iae", "steady_state_error", "max_abs_error", "stable",
+                "controller", "k_w", "steps", "delay_bound_violations"):
+        assert key in one
+    assert one == out["runs"]["proposed"]
+    assert one["paper_k_w"] == [[-1.954]] and one["steps"] == 500
+
+
+def test_log_csv(tmp_path, capsys):
+    path = tmp_path / "run.csv"
+    assert main(["simulate", "example1", "--set", "run.duration=2", "--log", str(path)]) == 0
+    assert "sc_rate" in capsys.readouterr().out
+    rows = list(csv.DictReader(path.open()))
+    assert len(rows) == 20
+    for col in ("k", "t", "r", "y_s", "u", "u_applied", "d_sc", "d_ca", "sc_sent", "ca_sent"):
+        assert col in rows[0]
+    assert not (tmp_path / "run.csv.part").exists()
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    names = {line.split()[0] for line in out}
+    assert {"example1", "example1-designed", "example1-varying", "example2"} <= names
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["simulate", "example2", "--set", "trigger.sigmau=1"], "unknown key 'trigger.sigmau'"),
+    (["simulate", "example2", "--set", "trigger.sigma_u=-1"], "trigger.sigma_u: got -1"),
+    (["simulate", "example2", "--set", "controller.kind=smith"], "controller.kind"),
+    (["simulate", "example2", "--set", "controller.K=[[0, 0]]"], "K: A + BK is not Schur"),
+    (["simulate", "example2", "--set", "network.sc.delay=[5, 1]"], "network.sc.delay"),
+    (["simulate", "example2", "--set", "nonsense"], "--set: expected KEY=VALUE"),
+    (["simulate", "nowhere"], "SCENARIO: 'nowhere'"),
+    (["simulate", "missing.toml"], "SCENARIO: no file"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input_is_one_line_and_status_2(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and message in err and err.startswith("etpc: error:")
+
+
+def test_console_script_exit_status(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nA = 1\n")
+    proc = subprocess.run([sys.executable, "-m", "etpc", "simulate", str(bad)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "plant.B: required" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_every_builtin_validates():
+    for name in builtin_scenarios():
+        assert load_scenario(name)["name"]
+
+
+def test_override_creates_and_parses():
+    scn = load_scenario("example1", [("network.sc.loss", "{kind = 'bernoulli', p = 0.2}"),
+                                     ("network.sc.max_consecutive_losses", "3")])
+    assert scn["network"]["sc"]["loss"] == {"kind": "bernoulli", "p": 0.2}
+    with pytest.raises(ScenarioError, match="network.sc.loss"):
+        load_scenario("example1", [("network.sc.loss", "{kind = 'bernoulli'}")])
+
+
+def test_lossy_link_needs_a_cap(capsys):
+    assert main(["simulate", "example1", "--set", "network.sc.loss={kind='bernoulli', p=0.1}"]) == 2
+    assert "network.sc.max_consecutive_losses: must be >= 1" in capsys.readouterr().err
