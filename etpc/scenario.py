@@ -240,7 +240,7 @@ SCHEMA = {
         "kind": Field(_choice("constant", "steps", "square"), "constant",
                       "set-point shape for y_s", "\"constant\", \"steps\" or \"square\""),
         "value": Field(_matrix, 0.0, "constant: the set-point", "a number or vector"),
-        "steps": Field(_times_values, [[0.0, [[0.0]]]], "steps: [[t, value], ...]",
+        "steps": Field(_times_values, [[0.0, 0.0]], "steps: [[t, value], ...]",
                        "a list of [time >= 0, value], times increasing"),
         "amplitude": Field(_number(), 0.0, "square: ± amplitude", "a number"),
         "period": Field(_number(0, lo_open=True), 40.0, "square: period, s", "a number > 0"),
@@ -249,7 +249,7 @@ SCHEMA = {
                        "\"raw\", \"rad\" or \"deg\""),
     },
     "disturbance": {
-        "steps": Field(_times_values, [[0.0, [[0.0]]]],
+        "steps": Field(_times_values, [[0.0, 0.0]],
                        "known-dynamics component ω_k as steps [[t, value], ...]",
                        "a list of [time >= 0, value], times increasing"),
         "unknown_amplitude": Field(_number(0), 0.0,
