@@ -57,7 +57,7 @@ def measure(duration=600.0):
 
     naive_us = _step_cost(naive(build_run(scn, "proposed")), 2000, rng)
     t_fast, res = _loop_time(scn)
-    t_naive, res_naive = _loop_time(scn, naive)
+    t_naive, _ = _loop_time(scn, naive)
     steps = res.summary["steps"]
     return {
         "controller_step_us_proposed": fast_us,
@@ -66,8 +66,6 @@ def measure(duration=600.0):
         "example2_600s_run_naive_s": t_naive,
         "example2_speedup_vs_naive": t_naive / t_fast,
         "example2_samples_per_s": steps / t_fast,
-        "example2_max_u_difference_vs_naive": float(np.max(np.abs(res.log["u"]
-                                                                  - res_naive.log["u"]))),
     }
 
 

@@ -194,13 +194,6 @@ class Plant:
         """ℬ = [B; 0] of (21)."""
         return np.vstack([self.B, np.zeros((self.r, self.m))])
 
-    def with_matrices(self, **changes):
-        """Return a copy with some fields replaced."""
-        fields = dict(A=self.A, B=self.B, F=self.F, C=self.C, Cs=self.Cs, Ts=self.Ts,
-                      Aw=self.Aw, Cw=self.Cw)
-        fields.update(changes)
-        return Plant(**fields)
-
 
 @dataclass(frozen=True, eq=False)
 class Gains:

@@ -106,7 +106,7 @@ def signals_from(scn, plant):
 
 @dataclass
 class RunParts:
-    """Everything one run needs; ``closed_loop(**parts.loop_args())`` runs it."""
+    """Everything one run needs (see :func:`simulate_scenario` for how it is run)."""
 
     kind: str
     plant: Plant

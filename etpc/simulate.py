@@ -17,7 +17,7 @@ A run stops early when the plant state is no longer finite or leaves ``divergenc
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -93,7 +93,6 @@ class SimResult:
     ca_link: object
     controller: object
     stop_reason: str | None = None
-    extra: dict = field(default_factory=dict)
 
 
 def _allocate(steps, plant):
