@@ -67,8 +67,20 @@ def _jsonable(obj):
     raise TypeError(type(obj))
 
 
+def _finite(obj):
+    """JSON has no NaN or infinity: they become null."""
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
 def print_json(obj):
-    print(json.dumps(obj, default=_jsonable))
+    """Print ``obj`` as one line of strict JSON (numpy values converted, NaN as null)."""
+    print(json.dumps(_finite(json.loads(json.dumps(obj, default=_jsonable))), allow_nan=False))
 
 
 def _columns(log, key):

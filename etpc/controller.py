@@ -133,7 +133,7 @@ class ETPController:
         # One product on the interleaved [u_j, ū_j] rows of instants k−W..k.
         self._M = np.stack([_interleave(a, b, plant.m) for a, b in
                             zip(*_window_matrices(self.schedule, self.B_tilde_aug, plant.m))])
-        self.trigger = EventTrigger(plant.m, sigma_u, omega_u, "trigger.u")
+        self.trigger = EventTrigger(plant.m, sigma_u, omega_u, "u")
         extra = h2_ca if applied_inputs == "acknowledged" else 0
         self._hist = History(self.window + 1 + extra, plant.m)
         self.reset()

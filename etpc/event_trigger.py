@@ -43,17 +43,17 @@ class EventTrigger:
         Threshold σ >= 0.
     omega : array_like
         Weight Ω, symmetric positive definite, dim x dim (a scalar for dim = 1).
-    name : str
-        Used in error messages ("trigger.omega_u", ...).
+    signal : str
+        "u" or "y": error messages name ``trigger.sigma_<signal>`` and ``trigger.omega_<signal>``.
     """
 
-    def __init__(self, dim, sigma, omega, name="trigger"):
+    def __init__(self, dim, sigma, omega, signal="u"):
         sigma = float(sigma)
         if not np.isfinite(sigma) or sigma < 0:
-            raise ValueError(f"{name}: sigma must be a finite number >= 0, got {sigma}")
-        omega = as_matrix(omega, f"{name}: omega", rows=dim, cols=dim)
+            raise ValueError(f"trigger.sigma_{signal}: expected a finite number >= 0, got {sigma}")
+        omega = as_matrix(omega, f"trigger.omega_{signal}", rows=dim, cols=dim)
         if not np.allclose(omega, omega.T) or np.min(np.linalg.eigvalsh(omega)) <= 0:
-            raise ValueError(f"{name}: omega must be symmetric positive definite")
+            raise ValueError(f"trigger.omega_{signal}: must be symmetric positive definite")
         self.sigma = sigma
         self.omega = omega
         self.dim = dim

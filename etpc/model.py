@@ -232,7 +232,7 @@ class Gains:
         """
         K = as_matrix(self.K, "K", rows=plant.m, cols=plant.n)
         L = as_matrix(self.L, "L", rows=plant.n + plant.r, cols=plant.p)
-        Kw = None if self.Kw is None else as_matrix(self.Kw, "Kw", rows=plant.m, cols=plant.q)
+        Kw = None if self.Kw is None else as_matrix(self.Kw, "k_w", rows=plant.m, cols=plant.q)
         rho_k = spectral_radius(plant.A + plant.B @ K)
         if rho_k >= 1:
             raise ModelError(f"K: A + BK is not Schur (spectral radius {rho_k:.6g}); Assumption 5")

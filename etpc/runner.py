@@ -15,7 +15,7 @@ import numpy as np
 from . import network as nw
 from .controller import make_controller
 from .event_trigger import EventTrigger
-from .model import Gains, Plant
+from .model import Gains, ModelError, Plant
 from .simulate import LinearPlant, Signals, closed_loop
 
 __all__ = ["plant_from", "gains_from", "links_from", "signals_from", "RunParts", "build_run",
@@ -23,19 +23,35 @@ __all__ = ["plant_from", "gains_from", "links_from", "signals_from", "RunParts",
 
 
 def plant_from(scn):
-    """The :class:`Plant` of a scenario (F defaults to B, C_s to C)."""
+    """The :class:`Plant` of a scenario (F defaults to B, C_s to C); errors name plant.*."""
     p = scn["plant"]
-    return Plant(A=p["A"], B=p["B"], F=p["B"] if p["F"] is None else p["F"], C=p["C"],
-                 Cs=p["C"] if p["Cs"] is None else p["Cs"], Ts=p["Ts"], Aw=p["Aw"], Cw=p["Cw"])
+    try:
+        return Plant(A=p["A"], B=p["B"], F=p["B"] if p["F"] is None else p["F"], C=p["C"],
+                     Cs=p["C"] if p["Cs"] is None else p["Cs"], Ts=p["Ts"], Aw=p["Aw"],
+                     Cw=p["Cw"])
+    except ModelError as exc:
+        raise ModelError(f"plant.{exc}") from None
 
 
-def gains_from(scn):
+def gains_from(scn, plant=None):
+    """The :class:`Gains` of a scenario, checked against ``plant`` when given."""
     c = scn["controller"]
-    return Gains(c["K"], c["L"], None if c["k_w"] == "auto" else c["k_w"])
+    gains = Gains(c["K"], c["L"], None if c["k_w"] == "auto" else c["k_w"])
+    if plant is None:
+        return gains
+    try:
+        return gains.checked(plant)
+    except ModelError as exc:
+        raise ModelError(f"controller.{exc}") from None
 
 
 def steps_of(scn):
-    return int(round(scn["run"]["duration"] / scn["plant"]["Ts"]))
+    """Samples in the run; at least one."""
+    steps = int(round(scn["run"]["duration"] / scn["plant"]["Ts"]))
+    if steps < 1:
+        raise ValueError(f"run.duration: must last at least one sample (plant.Ts = "
+                         f"{scn['plant']['Ts']} s), got {scn['run']['duration']} s")
+    return steps
 
 
 def _seeds(scn):
@@ -124,10 +140,10 @@ def build_run(scn, kind):
     plant = plant_from(scn)
     sc_link, ca_link = links_from(scn, ideal=(kind == "delayfree"))
     trig = scn["trigger"]
-    controller = make_controller(kind, plant, gains_from(scn), sc_link.bounds, ca_link.bounds,
-                                 trig["sigma_u"], trig["omega_u"],
+    controller = make_controller(kind, plant, gains_from(scn, plant), sc_link.bounds,
+                                 ca_link.bounds, trig["sigma_u"], trig["omega_u"],
                                  scn["controller"]["applied_inputs"])
-    sensor = EventTrigger(plant.p, trig["sigma_y"], trig["omega_y"], "trigger.y")
+    sensor = EventTrigger(plant.p, trig["sigma_y"], trig["omega_y"], "y")
     x0 = np.zeros(plant.n) if scn["plant"]["x0"] is None else np.asarray(scn["plant"]["x0"])
     if x0.size != plant.n:
         raise ValueError(f"plant.x0: expected {plant.n} entries, got {x0.size}")

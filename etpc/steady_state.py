@@ -18,7 +18,7 @@ def _closed_loop_resolvent(plant, Kz, art):
     n = plant.n
     M = np.eye(n) - plant.A - art.B_tilde @ Kz
     if np.linalg.cond(M) > 1e12:
-        raise ModelError("K: I − A − B̃K_z is singular; the steady state is not unique")
+        raise ModelError("controller.K: I − A − B̃K_z is singular; the steady state is not unique")
     return np.linalg.inv(M)
 
 
