@@ -127,6 +127,10 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     observers : sequence
         Objects with ``on_sample(k, log)`` called after each sample and ``on_close(result)``
         called once at the end, even when the run is interrupted (recording, progress).
+        An observer may also have ``on_start(**parts)``, called once before the first sample
+        with the keywords ``plant_sim``, ``controller``, ``sc_link``, ``ca_link`` and
+        ``signals`` (a recorder reads the links' packets and the plant's telemetry from them);
+        observers only read these objects, they never change them.
     kind : str, optional
         Label of the run (default: the controller's kind).
     """
@@ -143,6 +147,11 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     k_done = 0
     result = None
     try:
+        for obs in observers:
+            on_start = getattr(obs, "on_start", None)
+            if on_start is not None:
+                on_start(plant_sim=plant_sim, controller=controller, sc_link=sc_link,
+                         ca_link=ca_link, signals=signals)
         for k in range(steps):
             y, y_s = plant_sim.output()
             x_log[k] = plant_sim.state
