@@ -15,10 +15,15 @@ import sys
 
 import numpy as np
 
-__all__ = ["main", "CliError", "add_scenario_args", "scenario_from_args", "print_json",
-           "write_log_csv", "summary_table", "COMMAND_MODULES", "run_guarded"]
+__all__ = ["main", "CliError", "add_scenario_args", "add_run_args", "scenario_from_args",
+           "print_json", "write_log_csv", "summary_table", "suffixed_path", "COMMAND_MODULES",
+           "RUN_OPTION_MODULES", "run_guarded"]
 
 COMMAND_MODULES = ("design.cli", "testbed.cli", "etpc.sweep_cli", "testbed.report_cli")
+
+# Modules with ``add_run_output_args(parser)``: output options (--mcap, --plot, --quiet, ...)
+# shared by every command that runs a scenario; light like COMMAND_MODULES.
+RUN_OPTION_MODULES = ("testbed.run_options",)
 
 
 class CliError(Exception):
@@ -36,6 +41,30 @@ def add_scenario_args(parser, json_help="print one JSON object"):
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a scenario key by its dotted name")
     parser.add_argument("--json", action="store_true", help=json_help)
+
+
+def add_run_args(parser):
+    """Output options of a command that runs a scenario: ``--log`` and the extensions' options.
+
+    Each module of :data:`RUN_OPTION_MODULES` that is installed adds its options with
+    ``add_run_output_args(parser)`` and may set the parser default ``observers_for``, a
+    function ``(scn, kind, args) -> observers`` that the command passes to each run.
+    """
+    parser.add_argument("--log", metavar="PATH.csv", help="write one row per sample")
+    for name in RUN_OPTION_MODULES:
+        module = _optional_module(name)
+        if module is not None:
+            module.add_run_output_args(parser)
+
+
+def _optional_module(name):
+    """Import an extension module; None when it (or its package) is not installed."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name and name.startswith(exc.name):
+            return None
+        raise
 
 
 def parse_overrides(items):
@@ -162,7 +191,7 @@ def finish_runs(args, scn, results):
             s["paper_k_w"] = paper_k_w
     if args.log:
         for kind, res in results.items():
-            path = args.log if len(results) == 1 else _suffixed(args.log, kind)
+            path = args.log if len(results) == 1 else suffixed_path(args.log, kind)
             write_log_csv(path, res.log, LOG_COLUMNS)
     if args.json:
         print_json(runs_json(scn, summaries))
@@ -171,7 +200,8 @@ def finish_runs(args, scn, results):
         print(summary_table(summaries))
 
 
-def _suffixed(path, kind):
+def suffixed_path(path, kind):
+    """``out.csv`` -> ``out-proposed.csv``: the file of one kind when a scenario runs several."""
     stem, dot, ext = str(path).rpartition(".")
     return f"{stem}-{kind}.{ext}" if dot else f"{path}-{kind}"
 
@@ -190,18 +220,14 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="run a scenario on the linear plant")
     add_scenario_args(p)
-    p.add_argument("--log", metavar="PATH.csv", help="write one row per sample")
+    add_run_args(p)
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("list", help="list the built-in scenarios")
     p.set_defaults(func=cmd_list)
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name and name.startswith(exc.name):
-                continue
-            raise
-        module.register(sub)
+        module = _optional_module(name)
+        if module is not None:
+            module.register(sub)
     return parser
 
 
