@@ -1,0 +1,417 @@
+"""MCAP recordings of closed-loop runs (Foxglove opens them) and reading them back.
+
+:class:`McapRecorder` is an observer of :func:`etpc.simulate.closed_loop`: after each sample it
+writes one JSON message per signal topic, and one message per network packet as soon as the
+packet's fate is known (its arrival, or its loss, which the link decides at the send instant).
+Every channel has a JSON schema (:data:`SCHEMAS`, encoding ``jsonschema``), ``log_time`` and
+``publish_time`` are the simulation time in nanoseconds and each channel numbers its messages
+with its own ``sequence``. Non-finite numbers (a diverging run) are written as ``null``.
+
+Topics (``k``: sample index, ``t``: simulation time in s, in every per-sample message):
+
+==========================  ==============================================================
+``/reference``              set-point r_k
+``/plant/output``           true controlled output y_s,k and plant state x_k
+``/sensor/measurement``     measurement y_k and whether the sensor trigger (19) sent it
+``/controller/estimate``    ESO estimates ẑ_k, χ̂_k, ω̂_k = C_w χ̂_k (14), measured d_k^SC
+``/controller/command``     ũ_k (10), u_k (8) and whether the trigger (9) fired
+``/actuator/applied``       input ū_k the actuator applies and its measured d_k^CA
+``/disturbance``            w_k = ω_k + ω_u,k acting on the plant
+``/network/sc``, ``/ca``    one message per packet (see ``PACKET_SCHEMA``)
+``/testbed/motors``         test-bed only: the four motor voltages after dead zone/saturation
+``/testbed/joints``         test-bed only: joint positions
+``/run/summary``            the run's summary (``etpc simulate --json``), once, at the end
+==========================  ==============================================================
+
+The test-bed topics are written when the plant adapter has ``telemetry()`` returning
+``{"motors": [...], "joints": [...]}`` (lists of numbers). Metadata records ``scenario`` (the
+validated scenario as TOML), ``run`` (variant, seed, sampling period, planned steps) and
+``versions`` (Python and package versions).
+
+A file is written as ``PATH.part`` and renamed to ``PATH`` when the run closes, which
+:func:`~etpc.simulate.closed_loop` guarantees even on Ctrl-C, an exception or divergence; the
+summary of such a run has ``interrupted = true`` (fewer steps than planned and no stop reason).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+from dataclasses import dataclass
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+
+from .toml_dump import dumps as toml_dumps
+
+__all__ = ["McapRecorder", "Recording", "read_recording", "SCHEMAS", "PACKET_SCHEMA",
+           "SAMPLE_TOPICS", "package_versions"]
+
+_NUMBER = {"type": ["number", "null"], "description": "null when not finite"}
+_INT = {"type": "integer"}
+
+
+def _array(description):
+    return {"type": "array", "items": _NUMBER, "description": description}
+
+
+def _sample_schema(title, **props):
+    props = {"k": {"type": "integer", "description": "sample index"},
+             "t": {"type": "number", "description": "simulation time, s"}, **props}
+    return {"title": title, "type": "object", "properties": props, "required": list(props)}
+
+
+PACKET_SCHEMA = {
+    "title": "etpc.Packet",
+    "description": "one transmission on a link and its fate",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "integer", "description": "packet timestamp (its send step)"},
+        "send_step": {"type": "integer", "description": "sample at which it was sent"},
+        "send_time": {"type": "number", "description": "send time, s"},
+        "arrival_step": {"type": ["integer", "null"],
+                         "description": "sample at which it arrived; null: lost or in flight"},
+        "lost": {"type": "boolean"},
+        "in_flight": {"type": "boolean", "description": "still travelling when the run ended"},
+        "discarded": {"type": "boolean",
+                      "description": "arrived after a newer packet (out of order), not used"},
+        "transmission_delay": {"type": ["integer", "null"],
+                               "description": "arrival_step - send_step, samples"},
+        "delay_at_receiver": {"type": ["integer", "null"],
+                              "description": "d = k - T measured by the receiver right after "
+                                             "the arrival, samples"},
+    },
+    "required": ["timestamp", "send_step", "send_time", "arrival_step", "lost", "in_flight",
+                 "discarded", "transmission_delay", "delay_at_receiver"],
+}
+
+SCHEMAS = {
+    "/reference": _sample_schema("etpc.Reference", r=_array("set-point r_k for y_s")),
+    "/plant/output": _sample_schema("etpc.PlantOutput", y_s=_array("true controlled output"),
+                                    x=_array("plant state x_k")),
+    "/sensor/measurement": _sample_schema(
+        "etpc.Measurement", y=_array("measured output y_k"),
+        sent={"type": "boolean", "description": "sensor trigger (19) fired: SC packet sent"}),
+    "/controller/estimate": _sample_schema(
+        "etpc.Estimate", z_hat=_array("predicted state estimate ẑ_k (14)"),
+        chi_hat=_array("exosystem state estimate χ̂_k"),
+        omega_hat=_array("disturbance estimate ω̂_k = C_w χ̂_k"),
+        d_sc={"type": "integer", "description": "measured SC delay; -1 before the first packet"}),
+    "/controller/command": _sample_schema(
+        "etpc.Command", u_tilde=_array("candidate control ũ_k (10)"),
+        u=_array("control u_k kept by (8)"),
+        fired={"type": "boolean", "description": "trigger (9) fired: CA packet sent"}),
+    "/actuator/applied": _sample_schema(
+        "etpc.Applied", u=_array("input ū_k applied by the actuator"),
+        d_ca={"type": "integer", "description": "measured CA delay; -1 before the first packet"}),
+    "/disturbance": _sample_schema("etpc.Disturbance",
+                                   w=_array("disturbance w_k = ω_k + ω_u,k on the plant")),
+    "/network/sc": PACKET_SCHEMA,
+    "/network/ca": PACKET_SCHEMA,
+    "/testbed/motors": _sample_schema(
+        "etpc.Motors", voltages=_array("motor voltages after dead zone and saturation, V")),
+    "/testbed/joints": _sample_schema("etpc.Joints", positions=_array("joint positions")),
+    "/run/summary": {"title": "etpc.Summary", "type": "object",
+                     "description": "summary fields of `etpc simulate --json`, plus variant, "
+                                    "planned_steps and interrupted",
+                     "properties": {"variant": {"type": "string"},
+                                    "steps": _INT, "planned_steps": _INT,
+                                    "interrupted": {"type": "boolean"},
+                                    "sc_rate": _NUMBER, "ca_rate": _NUMBER,
+                                    "stable": {"type": "boolean"}},
+                     "required": ["variant", "steps", "planned_steps", "interrupted"]},
+}
+
+SAMPLE_TOPICS = ("/reference", "/plant/output", "/sensor/measurement", "/controller/estimate",
+                 "/controller/command", "/actuator/applied", "/disturbance")
+_TELEMETRY = {"/testbed/motors": ("motors", "voltages"), "/testbed/joints": ("joints", "positions")}
+
+
+def _vec(a):
+    return [float(v) if math.isfinite(v) else None for v in np.ravel(a)]
+
+
+def _clean(obj):
+    """JSON-safe copy: numpy to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in (obj.tolist() if isinstance(obj, np.ndarray) else obj)]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def package_versions():
+    """Versions of Python and of the packages a run depends on (metadata only, no imports)."""
+    out = {"python": platform.python_version()}
+    for name in ("etpc", "numpy", "scipy", "mcap", "mujoco", "matplotlib"):
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+_encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+
+
+def _ns(t):
+    return int(round(t * 1e9))
+
+
+class McapRecorder:
+    """Observer that records one run to an MCAP file (module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; written as ``path.part`` and renamed when the run closes.
+    scenario : dict
+        The validated scenario (stored as TOML in the metadata).
+    kind : str
+        The variant (controller kind or label) of this run.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> from etpc.scenario import load_scenario
+    >>> from etpc.runner import simulate_scenario
+    >>> scn = load_scenario("example1", [("run.duration", "2")])
+    >>> path = os.path.join(tempfile.mkdtemp(), "run.mcap")
+    >>> res = simulate_scenario(scn, "proposed", [McapRecorder(path, scn, "proposed")])
+    >>> rec = read_recording(path)
+    >>> len(rec.messages["/plant/output"]), rec.summary["sc_transmissions"]
+    (20, 20)
+    """
+
+    def __init__(self, path, scenario, kind):
+        self.path = Path(path)
+        self.scenario = scenario
+        self.kind = str(kind)
+        self._writer = None
+        self._file = None
+        self._channels = {}
+        self._seq = {}
+        self._links = {}
+        self._seen = {}
+        self._pending = {}
+        self._telemetry = None
+        self._n = None
+        self._Cw = None
+        self._planned = None
+        self._t_last = 0.0
+
+    # -- observer interface -------------------------------------------------------------
+    def on_start(self, plant_sim, controller, sc_link, ca_link, signals, **_):
+        self._links = {"/network/sc": sc_link, "/network/ca": ca_link}
+        self._seen = {topic: 0 for topic in self._links}
+        self._pending = {topic: [] for topic in self._links}
+        self._telemetry = getattr(plant_sim, "telemetry", None)
+        self._n = controller.plant.n
+        self._Cw = np.asarray(controller.plant.Cw)
+        self._planned = signals.steps
+        self._open()
+
+    def on_sample(self, k, log):
+        t = float(log["t"][k])
+        self._t_last = t
+        ns = _ns(t)
+        z = log["z_hat"][k]
+        chi = z[self._n:]
+        for topic, msg in (
+                ("/reference", {"r": _vec(log["r"][k])}),
+                ("/plant/output", {"y_s": _vec(log["y_s"][k]), "x": _vec(log["x"][k])}),
+                ("/sensor/measurement", {"y": _vec(log["y"][k]),
+                                         "sent": bool(log["sc_sent"][k])}),
+                ("/controller/estimate", {"z_hat": _vec(z[:self._n]), "chi_hat": _vec(chi),
+                                          "omega_hat": _vec(self._Cw @ chi),
+                                          "d_sc": int(log["d_sc"][k])}),
+                ("/controller/command", {"u_tilde": _vec(log["u_tilde"][k]),
+                                         "u": _vec(log["u"][k]),
+                                         "fired": bool(log["ca_sent"][k])}),
+                ("/actuator/applied", {"u": _vec(log["u_applied"][k]),
+                                       "d_ca": int(log["d_ca"][k])}),
+                ("/disturbance", {"w": _vec(log["w"][k])})):
+            self._emit(topic, ns, {"k": int(k), "t": t, **msg})
+        if self._telemetry is not None:
+            tele = self._telemetry()
+            for topic, (key, field) in _TELEMETRY.items():
+                self._emit(topic, ns, {"k": int(k), "t": t, field: _vec(tele[key])})
+        self._packets(k)
+
+    def on_close(self, result):
+        if self._writer is None:
+            self._open()
+        ns = _ns(self._t_last)
+        for topic, pending in self._pending.items():
+            for pkt in pending:
+                self._emit(topic, ns, self._packet_message(pkt, in_flight=True))
+            pending.clear()
+        summary = dict(result.summary)
+        planned = self._planned if self._planned is not None else summary["steps"]
+        summary.update(variant=self.kind, planned_steps=planned,
+                       interrupted=summary["steps"] < planned and result.stop_reason is None)
+        self._emit("/run/summary", ns, _clean(summary))
+        self._writer.finish()
+        self._file.close()
+        os.replace(self._part, self.path)
+
+    # -- internals ----------------------------------------------------------------------
+    @property
+    def _part(self):
+        return self.path.with_name(self.path.name + ".part")
+
+    def _open(self):
+        from mcap.writer import Writer
+        self._file = open(self._part, "wb")
+        self._writer = Writer(self._file)
+        self._writer.start(profile="", library=f"etpc {package_versions()['etpc']}")
+        topics = [t for t in SCHEMAS if self._telemetry is not None or t not in _TELEMETRY]
+        for topic in topics:
+            schema = SCHEMAS[topic]
+            sid = self._writer.register_schema(schema["title"], "jsonschema",
+                                               json.dumps(schema).encode())
+            cid = self._writer.register_channel(topic, "json", sid)
+            self._channels[topic] = cid
+            self._seq[cid] = 0
+        scn = self.scenario
+        self._writer.add_metadata("scenario", {"name": str(scn.get("name")),
+                                               "toml": toml_dumps(scn)})
+        self._writer.add_metadata("run", {
+            "variant": self.kind, "seed": str(scn["run"]["seed"]),
+            "Ts": repr(float(scn["plant"]["Ts"])),
+            "planned_steps": str(self._planned) if self._planned is not None else ""})
+        self._writer.add_metadata("versions", package_versions())
+
+    def _emit(self, topic, ns, msg):
+        cid = self._channels[topic]
+        self._writer.add_message(cid, log_time=ns, publish_time=ns, sequence=self._seq[cid],
+                                 data=_encode(msg).encode())
+        self._seq[cid] += 1
+
+    def _packets(self, k):
+        """Emit every packet whose fate is known at k: lost when sent, or arrived by k."""
+        ns = _ns(self._t_last)
+        for topic, link in self._links.items():
+            pending = self._pending[topic]
+            pending.extend(link.packets[self._seen[topic]:])
+            self._seen[topic] = len(link.packets)
+            if not pending:
+                continue
+            waiting = []
+            for pkt in pending:
+                if pkt.lost or pkt.arrival <= k:
+                    self._emit(topic, ns, self._packet_message(pkt))
+                else:
+                    waiting.append(pkt)
+            self._pending[topic] = waiting
+
+    def _packet_message(self, pkt, in_flight=False):
+        Ts = float(self.scenario["plant"]["Ts"])
+        arrived = not pkt.lost and not in_flight
+        return {"timestamp": int(pkt.timestamp), "send_step": int(pkt.timestamp),
+                "send_time": pkt.timestamp * Ts,
+                "arrival_step": int(pkt.arrival) if arrived else None,
+                "lost": bool(pkt.lost), "in_flight": bool(in_flight),
+                "discarded": bool(pkt.discarded),
+                "transmission_delay": int(pkt.arrival - pkt.timestamp) if arrived else None,
+                "delay_at_receiver": (int(pkt.delay_at_receiver) if arrived else None)}
+
+
+@dataclass
+class Recording:
+    """What :func:`read_recording` returns.
+
+    Attributes
+    ----------
+    path : Path
+    metadata : dict
+        Metadata record name -> {key: value} (``scenario``, ``run``, ``versions``).
+    messages : dict
+        Topic -> list of decoded messages, in log-time order.
+    schemas : dict
+        Topic -> (schema encoding, decoded JSON schema).
+    """
+
+    path: Path
+    metadata: dict
+    messages: dict
+    schemas: dict
+
+    @property
+    def summary(self):
+        """The ``/run/summary`` message (the last one, should there be several)."""
+        msgs = self.messages.get("/run/summary")
+        return msgs[-1] if msgs else None
+
+    @property
+    def variant(self):
+        return self.metadata.get("run", {}).get("variant", self.path.stem)
+
+    @property
+    def scenario(self):
+        """The recorded scenario, validated again (defaults filled in)."""
+        import tomllib
+        from etpc.scenario import load_raw
+        meta = self.metadata.get("scenario", {})
+        return load_raw(tomllib.loads(meta.get("toml", "")), default_name=meta.get("name"))
+
+    def trace(self, label=None):
+        """The :class:`testbed.figures.Trace` of this run (for plotting)."""
+        from .figures import Trace
+        m = self.messages
+
+        def col(topic, key):
+            return np.array([[np.nan if v is None else v for v in msg[key]]
+                             for msg in m.get(topic, [])], dtype=float)
+
+        t = np.array([msg["t"] for msg in m.get("/plant/output", [])], dtype=float)
+        return Trace(label or self.variant, t, col("/reference", "r"),
+                     col("/plant/output", "y_s"), col("/actuator/applied", "u"),
+                     np.array([p["send_time"] for p in m.get("/network/sc", [])]),
+                     np.array([p["send_time"] for p in m.get("/network/ca", [])]))
+
+
+def read_recording(path, topics=None):
+    """Read an MCAP file written by :class:`McapRecorder`.
+
+    Parameters
+    ----------
+    path : str or Path
+    topics : sequence of str, optional
+        Only these topics (default: all).
+
+    Returns
+    -------
+    Recording
+
+    Raises
+    ------
+    ValueError
+        When the file is not a readable MCAP file (the message names it).
+    """
+    from mcap.reader import make_reader
+    path = Path(path)
+    messages, schemas = {}, {}
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh)
+            meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            for schema, channel, message in reader.iter_messages(topics=topics):
+                if channel.topic not in schemas:
+                    schemas[channel.topic] = (
+                        schema.encoding if schema else "",
+                        json.loads(schema.data) if schema and schema.data else None)
+                messages.setdefault(channel.topic, []).append(json.loads(message.data))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except Exception as exc:  # the mcap reader raises several types for a damaged file
+        raise ValueError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") \
+            from None
+    return Recording(path, meta, messages, schemas)

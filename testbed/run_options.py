@@ -1,0 +1,112 @@
+"""``--mcap``, ``--plot`` and ``--quiet``: output options of every command that runs a scenario.
+
+:func:`etpc.cli.add_run_args` calls :func:`add_run_output_args` (listed in
+``etpc.cli.RUN_OPTION_MODULES``), which adds the options and sets the parser default
+``observers_for``; the command then passes ``args.observers_for(scn, kind, args)`` to the run
+of each controller kind:
+
+* ``--mcap PATH.mcap``: :class:`~testbed.recording.McapRecorder`; a scenario with several
+  kinds writes one file per kind, ``PATH-KIND.mcap`` (as ``--log`` does for CSV);
+* ``--plot PATH.png``: one figure with every kind in the paper's layout, drawn once the last
+  kind has run (or when a run is interrupted, with the kinds run so far);
+* a progress bar per run on a terminal, unless ``--quiet``.
+
+This module is light: recording and plotting import mcap and matplotlib when a run starts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["add_run_output_args", "observers_for", "PlotObserver"]
+
+
+def add_run_output_args(parser):
+    """Add ``--mcap``, ``--plot``, ``--quiet`` to ``parser`` and set ``observers_for``."""
+    parser.add_argument("--mcap", metavar="PATH.mcap",
+                        help="record the run (Foxglove); several kinds: PATH-KIND.mcap each")
+    parser.add_argument("--plot", metavar="PATH.png",
+                        help="plot output, control action and transmissions of every kind")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(observers_for=observers_for)
+
+
+def _checked_output(path, option):
+    from etpc.cli import CliError
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise CliError(f"{option}: folder {str(parent)!r} does not exist")
+    return Path(path)
+
+
+def observers_for(scn, kind, args):
+    """Observers of the run of ``kind`` that the options in ``args`` ask for.
+
+    Parameters
+    ----------
+    scn : dict
+        The validated scenario; ``scn["controller"]["kind"]`` lists every kind of the command.
+    kind : str
+    args : argparse.Namespace
+        With ``mcap``, ``plot`` and ``quiet`` (missing attributes count as not given).
+
+    Returns
+    -------
+    list
+    """
+    from etpc.cli import suffixed_path
+    from .progress import ProgressObserver
+    kinds = list(scn["controller"]["kind"])
+    out = []
+    mcap = getattr(args, "mcap", None)
+    if mcap:
+        _checked_output(mcap, "--mcap")
+        from .recording import McapRecorder
+        path = mcap if len(kinds) == 1 else suffixed_path(mcap, kind)
+        out.append(McapRecorder(path, scn, kind))
+    out.append(ProgressObserver(f"{scn['name']} {kind}", getattr(args, "quiet", False)))
+    plot = getattr(args, "plot", None)
+    if plot:
+        collector = getattr(args, "plot_observer", None)
+        if collector is None or collector.scenario is not scn:
+            collector = PlotObserver(_checked_output(plot, "--plot"), scn)
+            args.plot_observer = collector
+        out.append(collector)
+    return out
+
+
+class PlotObserver:
+    """Collects the runs of a scenario's kinds and plots them when the last one closes.
+
+    The same object observes every kind's run. An interrupted run (fewer samples than planned
+    and no stop reason: Ctrl-C or an exception) draws at once with the kinds run so far.
+
+    Parameters
+    ----------
+    path : Path
+        Output PNG.
+    scenario : dict
+    """
+
+    def __init__(self, path, scenario):
+        self.path = Path(path)
+        self.scenario = scenario
+        self.kinds = list(scenario["controller"]["kind"])
+        self.traces = {}
+        self._planned = None
+
+    def on_start(self, signals, **_):
+        self._planned = signals.steps
+
+    def on_sample(self, k, log):
+        pass
+
+    def on_close(self, result):
+        from .figures import display_units, plot_traces, trace_from_result
+        self.traces[result.kind] = trace_from_result(result.kind, result)
+        interrupted = (self._planned is not None and result.summary["steps"] < self._planned
+                       and result.stop_reason is None)
+        if interrupted or set(self.kinds) <= set(self.traces):
+            scale, unit = display_units(self.scenario)
+            plot_traces(self.traces.values(), self.path, f"scenario {self.scenario['name']}",
+                        scale, unit)

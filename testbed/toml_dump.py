@@ -1,0 +1,113 @@
+"""A small TOML writer for validated scenarios (the standard library only reads TOML).
+
+Recordings store the scenario they ran as TOML text, so that ``tomllib.loads`` followed by
+:func:`etpc.scenario.load_raw` gives the same scenario back. Only what scenarios hold is
+supported: tables, arrays, strings, booleans, integers and floats (including ``inf``/``nan``).
+TOML has no null, so keys whose value is ``None`` are left out; in a validated scenario
+``None`` is always the default, so leaving the key out reads back the same.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+
+__all__ = ["dumps"]
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _key(key):
+    if not isinstance(key, str):
+        raise TypeError(f"TOML keys must be strings, got {key!r}")
+    return key if _BARE_KEY.fullmatch(key) else json.dumps(key)
+
+
+def _value(v):
+    """Inline TOML for one value (arrays and tables inline)."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    elif isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        # JSON's escapes (\", \\, \n, \uXXXX, ...) are all valid in a TOML basic string.
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v if x is not None) + "]"
+    if isinstance(v, dict):
+        items = ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items() if x is not None)
+        return "{" + items + "}" if items else "{}"
+    raise TypeError(f"cannot write {type(v).__name__} as TOML: {v!r}")
+
+
+def _table(table, path, lines):
+    subtables = []
+    for key, val in table.items():
+        if val is None:
+            continue
+        if isinstance(val, dict):
+            subtables.append((key, val))
+        else:
+            lines.append(f"{_key(key)} = {_value(val)}")
+    for key, val in subtables:
+        sub_path = path + [_key(key)]
+        lines.append("")
+        lines.append("[" + ".".join(sub_path) + "]")
+        _table(val, sub_path, lines)
+
+
+def dumps(table):
+    """TOML text of a nested dict.
+
+    Parameters
+    ----------
+    table : dict
+        String keys; values are dicts (written as ``[section]`` tables), lists, strings,
+        booleans, numbers or ``None`` (left out).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> text = dumps({"name": "demo", "run": {"seed": 3, "duration": 1e-05, "x0": None},
+    ...               "network": {"sc": {"delay": {"kind": "uniform", "low": 1, "high": 3}}}})
+    >>> print(text)
+    name = "demo"
+    <BLANKLINE>
+    [run]
+    seed = 3
+    duration = 1e-05
+    <BLANKLINE>
+    [network]
+    <BLANKLINE>
+    [network.sc]
+    <BLANKLINE>
+    [network.sc.delay]
+    kind = "uniform"
+    low = 1
+    high = 3
+    <BLANKLINE>
+    >>> tomllib.loads(text)["network"]["sc"]["delay"]["high"]
+    3
+    """
+    if not isinstance(table, dict):
+        raise TypeError(f"table: expected a dict, got {type(table).__name__}")
+    lines = []
+    _table(table, [], lines)
+    return "\n".join(lines).lstrip("\n") + "\n"
