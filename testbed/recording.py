@@ -31,6 +31,8 @@ validated scenario as TOML), ``run`` (variant, seed, sampling period, planned st
 A file is written as ``PATH.part`` and renamed to ``PATH`` when the run closes, which
 :func:`~etpc.simulate.closed_loop` guarantees even on Ctrl-C, an exception or divergence; the
 summary of such a run has ``interrupted = true`` (fewer steps than planned and no stop reason).
+While it records, the recorder holds Ctrl-C until the end of the current sample (when it runs
+in the main thread), so that an interrupt never cuts an MCAP record in half.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ import json
 import math
 import os
 import platform
+import signal
+import threading
 from dataclasses import dataclass
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -165,6 +169,36 @@ def _ns(t):
     return int(round(t * 1e9))
 
 
+class _HeldInterrupt:
+    """Holds SIGINT until :meth:`release`, which raises the KeyboardInterrupt it held.
+
+    Only in the main thread and only when SIGINT has Python's default handler; otherwise it
+    does nothing and an interrupt arrives as usual.
+    """
+
+    def __init__(self):
+        self.pending = False
+        self._previous = None
+
+    def install(self):
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._previous = signal.signal(signal.SIGINT, self._hold)
+
+    def _hold(self, signum, frame):
+        self.pending = True
+
+    def release(self):
+        if self.pending:
+            self.pending = False
+            raise KeyboardInterrupt
+
+    def uninstall(self):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
 class McapRecorder:
     """Observer that records one run to an MCAP file (module docstring).
 
@@ -206,6 +240,7 @@ class McapRecorder:
         self._Cw = None
         self._planned = None
         self._t_last = 0.0
+        self._interrupt = _HeldInterrupt()
 
     # -- observer interface -------------------------------------------------------------
     def on_start(self, plant_sim, controller, sc_link, ca_link, signals, **_):
@@ -216,6 +251,7 @@ class McapRecorder:
         self._n = controller.plant.n
         self._Cw = np.asarray(controller.plant.Cw)
         self._planned = signals.steps
+        self._interrupt.install()
         self._open()
 
     def on_sample(self, k, log):
@@ -244,8 +280,17 @@ class McapRecorder:
             for topic, (key, field) in _TELEMETRY.items():
                 self._emit(topic, ns, {"k": int(k), "t": t, field: _vec(tele[key])})
         self._packets(k)
+        self._interrupt.release()
 
     def on_close(self, result):
+        try:
+            self._close(result)
+        finally:
+            self._interrupt.uninstall()
+        self._interrupt.release()
+
+    # -- internals ----------------------------------------------------------------------
+    def _close(self, result):
         if self._writer is None:
             self._open()
         ns = _ns(self._t_last)
@@ -262,7 +307,6 @@ class McapRecorder:
         self._file.close()
         os.replace(self._part, self.path)
 
-    # -- internals ----------------------------------------------------------------------
     @property
     def _part(self):
         return self.path.with_name(self.path.name + ".part")
