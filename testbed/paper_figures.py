@@ -204,7 +204,7 @@ def _report(done_list, overrides):
 
 
 def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
-                 experiment_scenario="experiment1"):
+                 experiment_scenario="experiment1", include_testbed=True):
     """Run every figure's scenarios, write the PNGs, ``report.md`` and ``summaries.json``.
 
     Parameters
@@ -221,6 +221,8 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
         ``testbed.experiments.run_experiment`` when importable.
     experiment_scenario : str
         Scenario of the test-bed figures.
+    include_testbed : bool
+        False: skip Figs. 9-10 and Table 5 (linear simulations only).
 
     Returns
     -------
@@ -233,7 +235,9 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     overrides = list(overrides)
-    runner = experiment_runner if experiment_runner is not None else _experiment_runner()
+    runner = None
+    if include_testbed:
+        runner = experiment_runner if experiment_runner is not None else _experiment_runner()
     figures = _figures(experiment_scenario)
     done_list = []
     total = sum(len(f.runs) for f in figures if runner is not None or not f.testbed)
@@ -243,7 +247,8 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
             done_list.append(done)
             if fig.testbed and runner is None:
                 done.skipped = ("needs the MuJoCo test-bed (`testbed.experiments.run_experiment`"
-                                "), which is not installed in this checkout.")
+                                "), which is not installed in this checkout."
+                                if include_testbed else "test-bed figures were not requested.")
                 continue
             run_one = _on_testbed(runner) if fig.testbed else _simulate_linear
             try:

@@ -28,6 +28,8 @@ def register(subparsers):
                    help="output folder (default: figures)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of every scenario (e.g. run.duration=10)")
+    p.add_argument("--no-testbed", dest="testbed", action="store_false",
+                   help="skip Figs. 9-10 and Table 5 (the MuJoCo experiments)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summaries as JSON")
     p.set_defaults(func=cmd_figures)
@@ -79,7 +81,8 @@ def cmd_figures(args):
     from etpc.scenario import ScenarioError
     from .paper_figures import make_figures
     try:
-        result = make_figures(args.out, parse_overrides(args.overrides), args.quiet)
+        result = make_figures(args.out, parse_overrides(args.overrides), args.quiet,
+                              include_testbed=args.testbed)
     except (ScenarioError, ValueError) as exc:
         raise CliError(str(exc)) from None
     except OSError as exc:

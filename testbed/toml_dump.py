@@ -20,10 +20,17 @@ __all__ = ["dumps"]
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
+def _string(text):
+    # JSON's escapes (\", \\, \n, \u00XX) are valid in a TOML basic string; other characters
+    # stay as they are (JSON's surrogate pairs are not valid TOML), except DEL, which TOML
+    # requires escaped.
+    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
 def _key(key):
     if not isinstance(key, str):
         raise TypeError(f"TOML keys must be strings, got {key!r}")
-    return key if _BARE_KEY.fullmatch(key) else json.dumps(key)
+    return key if _BARE_KEY.fullmatch(key) else _string(key)
 
 
 def _value(v):
@@ -43,8 +50,7 @@ def _value(v):
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        # JSON's escapes (\", \\, \n, \uXXXX, ...) are all valid in a TOML basic string.
-        return json.dumps(v)
+        return _string(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v if x is not None) + "]"
     if isinstance(v, dict):
