@@ -62,7 +62,7 @@ def display_units(scn):
 _STYLES = ("-", "--", "-.", ":")
 
 
-def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit=""):
+def plot_traces(traces, path, title="", y_scale=1.0, y_unit=""):
     """Draw ``traces`` in the paper's layout and write a PNG.
 
     Parameters
@@ -74,8 +74,6 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit=""):
     title : str
     y_scale, y_unit : float, str
         Display scale and unit of y_s and r (see :func:`display_units`).
-    u_unit : str
-        Unit of the control action.
 
     Returns
     -------
@@ -118,7 +116,7 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit=""):
             ax_tx.vlines(times, row + 0.1, row + 0.9, color=colour, lw=0.6)
     ax_y.set_ylabel(f"output y_s [{y_unit}]" if y_unit else "output y_s")
     ax_y.legend(loc="best", fontsize="small", ncol=2)
-    ax_u.set_ylabel(f"control action [{u_unit}]" if u_unit else "control action ū")
+    ax_u.set_ylabel("control action ū")
     ax_tx.set_yticks([rows - 1 - r + 0.5 for r in range(rows)])
     ax_tx.set_yticklabels([f"{tr.label} {link}" for tr in traces for link in ("SC", "CA")],
                           fontsize="x-small")

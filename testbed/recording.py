@@ -211,6 +211,12 @@ class McapRecorder:
     kind : str
         The variant (controller kind or label) of this run.
 
+    Notes
+    -----
+    A Ctrl-C held during a sample is raised at the end of ``on_sample``, or by ``on_close``
+    once the file is complete; put the recorder last among a run's observers so that the
+    others are closed first.
+
     Examples
     --------
     >>> import tempfile, os
@@ -399,12 +405,17 @@ class Recording:
         return self.metadata.get("run", {}).get("variant", self.path.stem)
 
     @property
-    def scenario(self):
-        """The recorded scenario, validated again (defaults filled in)."""
+    def scenario_table(self):
+        """The recorded scenario as parsed from its TOML, not validated."""
         import tomllib
+        return tomllib.loads(self.metadata.get("scenario", {}).get("toml", ""))
+
+    @property
+    def scenario(self):
+        """The recorded scenario, validated again (needs the packages whose sections it has)."""
         from etpc.scenario import load_raw
-        meta = self.metadata.get("scenario", {})
-        return load_raw(tomllib.loads(meta.get("toml", "")), default_name=meta.get("name"))
+        return load_raw(self.scenario_table,
+                        default_name=self.metadata.get("scenario", {}).get("name"))
 
     def trace(self, label=None):
         """The :class:`testbed.figures.Trace` of this run (for plotting)."""

@@ -60,7 +60,7 @@ def cmd_report(args):
     name = recordings[0].metadata.get("scenario", {}).get("name", "")
     if args.plot:
         from .figures import display_units, plot_traces
-        scale, unit = display_units(recordings[0].scenario)
+        scale, unit = display_units(recordings[0].scenario_table)
         plot_traces([rec.trace(label) for rec, label in zip(recordings, labels)], args.plot,
                     f"scenario {name}", scale, unit)
     if args.json:

@@ -57,14 +57,7 @@ def observers_for(scn, kind, args):
     from etpc.cli import suffixed_path
     from .progress import ProgressObserver
     kinds = list(scn["controller"]["kind"])
-    out = []
-    mcap = getattr(args, "mcap", None)
-    if mcap:
-        _checked_output(mcap, "--mcap")
-        from .recording import McapRecorder
-        path = mcap if len(kinds) == 1 else suffixed_path(mcap, kind)
-        out.append(McapRecorder(path, scn, kind))
-    out.append(ProgressObserver(f"{scn['name']} {kind}", getattr(args, "quiet", False)))
+    out = [ProgressObserver(f"{scn['name']} {kind}", getattr(args, "quiet", False))]
     plot = getattr(args, "plot", None)
     if plot:
         collector = getattr(args, "plot_observer", None)
@@ -72,6 +65,13 @@ def observers_for(scn, kind, args):
             collector = PlotObserver(_checked_output(plot, "--plot"), scn)
             args.plot_observer = collector
         out.append(collector)
+    mcap = getattr(args, "mcap", None)
+    if mcap:
+        _checked_output(mcap, "--mcap")
+        from .recording import McapRecorder
+        path = mcap if len(kinds) == 1 else suffixed_path(mcap, kind)
+        # Last: its on_close may raise the Ctrl-C it held, after the others have closed.
+        out.append(McapRecorder(path, scn, kind))
     return out
 
 

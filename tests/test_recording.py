@@ -203,12 +203,13 @@ def test_divergence_leaves_a_readable_file(tmp_path, capsys):
     assert len(rec.messages["/plant/output"]) == out["steps"] < rec.summary["planned_steps"]
 
 
-def test_sigint_leaves_a_readable_file(tmp_path):
+def test_sigint_leaves_a_readable_file_and_plot(tmp_path):
     path = tmp_path / "long.mcap"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
         [sys.executable, "-m", "etpc", "simulate", "example2", "--set", "run.duration=2000",
-         "--set", "controller.kind=proposed", "--mcap", str(path), "--quiet"],
+         "--set", "controller.kind=proposed", "--mcap", str(path), "--quiet",
+         "--plot", str(tmp_path / "long.png")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     part = tmp_path / "long.mcap.part"
     deadline = time.monotonic() + 60
@@ -224,6 +225,7 @@ def test_sigint_leaves_a_readable_file(tmp_path):
     assert s["interrupted"] is True and 0 < s["steps"] < s["planned_steps"]
     assert len(rec.messages["/plant/output"]) == s["steps"]
     assert len(rec.messages["/network/sc"]) == s["sc_transmissions"]
+    assert (tmp_path / "long.png").stat().st_size > 10_000  # the plot of what ran
 
 
 def test_report_and_output_errors_are_one_line(tmp_path, capsys):
