@@ -169,8 +169,9 @@ def _table_markdown(done):
             "|---|---:|---:|---:|---:|---:|:---:|"]
     for label, s in done.summaries.items():
         p_sc, p_ca = paper.get(label, (float("nan"), float("nan")))
+        stable = "yes" if s["stable"] else "no"
         rows.append(f"| {label} | {p_sc:.2f} | {100 * s['sc_rate']:.2f} | {p_ca:.2f} | "
-                    f"{100 * s['ca_rate']:.2f} | {s['iae']:.4g} | {'yes' if s['stable'] else 'no'} |")
+                    f"{100 * s['ca_rate']:.2f} | {s['iae']:.4g} | {stable} |")
     return "\n".join(rows)
 
 

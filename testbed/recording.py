@@ -244,6 +244,7 @@ class McapRecorder:
         self._telemetry = None
         self._n = None
         self._Cw = None
+        self._Ts = None
         self._planned = None
         self._t_last = 0.0
         self._interrupt = _HeldInterrupt()
@@ -256,6 +257,7 @@ class McapRecorder:
         self._telemetry = getattr(plant_sim, "telemetry", None)
         self._n = controller.plant.n
         self._Cw = np.asarray(controller.plant.Cw)
+        self._Ts = float(controller.plant.Ts)
         self._planned = signals.steps
         self._interrupt.install()
         self._open()
@@ -363,10 +365,9 @@ class McapRecorder:
             self._pending[topic] = waiting
 
     def _packet_message(self, pkt, in_flight=False):
-        Ts = float(self.scenario["plant"]["Ts"])
         arrived = not pkt.lost and not in_flight
         return {"timestamp": int(pkt.timestamp), "send_step": int(pkt.timestamp),
-                "send_time": pkt.timestamp * Ts,
+                "send_time": pkt.timestamp * self._Ts,
                 "arrival_step": int(pkt.arrival) if arrived else None,
                 "lost": bool(pkt.lost), "in_flight": bool(in_flight),
                 "discarded": bool(pkt.discarded),
