@@ -226,8 +226,8 @@ def ms_blocks(structure, K, L, Kw, sigma_u, sigma_y, variant=()):
 def _channel_index(sizes, channels):
     """Indices of the listed channels in a stacked vector with per-channel ``sizes``."""
     starts = np.concatenate([[0], np.cumsum(sizes)])
-    return np.concatenate([np.arange(starts[i], starts[i + 1])
-                           for i, c in enumerate(CHANNELS) if c in channels]).astype(int)
+    return np.concatenate([[]] + [np.arange(starts[i], starts[i + 1])
+                                  for i, c in enumerate(CHANNELS) if c in channels]).astype(int)
 
 
 @dataclass(frozen=True, eq=False)

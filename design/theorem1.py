@@ -1,0 +1,279 @@
+"""Theorem 1: robust stability with decay rate β and H∞ level γ, LMIs (25)-(27), Remark 4.
+
+For each SC delay d in [h_1^SC, h_2^SC] we solve, with the Lyapunov matrix X = P⁻¹ of
+V = ξᵀ X ξ (Appendix C) and the multipliers of the uncertainty channels,
+
+    Θ_d = M_dᵀ X M_d + Nᵀ W_ȳ N + N_sᵀ N_s − diag(β² X, W_w̄, ρ I_q) ≺ 0,
+    M_d = [Ā_d, Ḡ_d, F̄],  N = [H̄, D̄, J̄],  N_s = [C̄_s, D̄_s, 0],
+
+which is (73)-(74) before the Schur complement; (26) is the same inequality after a Schur
+complement and the congruence (76), so both have the same solutions (notes 9b; a test checks
+it). W_w̄ = diag(S, Ω_u, Ω_y, I_n) and W_ȳ = diag(S, Ω_u, Ω_y, I_m) are the paper's W_1⁻¹, W_2⁻¹
+with the last blocks as corrected in notes 2; the trigger weights are Ω_u, Ω_y themselves
+(the paper's Ω̃⁻¹), and S is the multiplier of Δ_d (the paper's S̃⁻¹). Remark 4: minimise ρ = γ².
+
+Solving in practice (notes 9b): the problem is first put in coordinates where the nominal loop's
+Lyapunov matrix is I, solved, put in coordinates where that solution's X is I (a congruence),
+and solved again; the returned point is then re-checked in the original coordinates with no
+margin. A solver status other than ``optimal`` or a point that fails the re-check is reported
+as not feasible, with the status; γ is then None, never a number.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import block_diag, solve_discrete_lyapunov
+
+from .interconnection import check_beta
+from .lmi import SOLVERS, AffineLMIProblem, SymPacking, affine_coefficients, sym_sqrt
+
+__all__ = ["Theorem1Result", "Theorem1Problem", "theorem1", "theta_matrices",
+           "DEFAULT_SOLVER", "MULTIPLIER_NAMES"]
+
+#: Fastest solver that is accurate on these LMIs (docs/design.md, benchmarks/bench_design.py).
+DEFAULT_SOLVER = "CLARABEL"
+#: Name of the free multiplier of each channel (ν has the fixed multiplier I).
+MULTIPLIER_NAMES = {"w_d": "S", "eta": "Omega_u", "rho": "Omega_y"}
+
+
+@dataclass
+class Theorem1Result:
+    """Outcome of Theorem 1 (Remark 4) for one gain set.
+
+    Attributes
+    ----------
+    feasible : bool
+        Solver status ``optimal`` and the point passed the no-margin re-check.
+    gamma, rho : float or None
+        H∞ level γ = √ρ; None unless feasible.
+    P : ndarray or None
+        The paper's P (ξᵀP⁻¹ξ is the Lyapunov function); ``lyapunov`` is P⁻¹.
+    Omega_u, Omega_y, S : ndarray or None
+        Trigger weights of (9), (19) and the Δ_d multiplier (None for an inactive channel).
+    status : str
+        ``optimal``, a cvxpy status (``infeasible``, ``optimal_inaccurate``, ...), a solver
+        error, or ``invalid: ...`` when the re-check failed.
+    solve_s : float
+        Time spent inside the solver (all solves); ``wall_s`` includes cvxpy's work.
+    worst_eig : float or None
+        Largest eigenvalue of the Θ_d over d at the returned point (original coordinates).
+    """
+
+    feasible: bool
+    gamma: float | None
+    rho: float | None
+    P: np.ndarray | None
+    lyapunov: np.ndarray | None
+    Omega_u: np.ndarray | None
+    Omega_y: np.ndarray | None
+    S: np.ndarray | None
+    status: str
+    solver: str
+    solve_s: float
+    wall_s: float
+    beta: float
+    sigma_u: float
+    sigma_y: float
+    delays: tuple
+    channels: tuple
+    mu: float
+    worst_eig: float | None = None
+    solves: list = field(default_factory=list)
+
+    def as_dict(self):
+        """JSON-ready summary (the keys of ``etpc design analyze --json``)."""
+        mat = lambda M: None if M is None else np.asarray(M).tolist()  # noqa: E731
+        return {"feasible": self.feasible, "gamma": self.gamma, "rho": self.rho,
+                "beta": self.beta, "sigma_u": self.sigma_u, "sigma_y": self.sigma_y,
+                "omega_u": mat(self.Omega_u), "omega_y": mat(self.Omega_y), "S": mat(self.S),
+                "status": self.status, "solver": self.solver, "solve_s": self.solve_s,
+                "wall_s": self.wall_s, "worst_eig": self.worst_eig, "sc_delays": list(self.delays),
+                "channels": list(self.channels), "mu": self.mu, "P": mat(self.P)}
+
+
+def _weights(channels, mults, dims):
+    """(W_w̄, W_ȳ): multiplier blocks on w̄ and ȳ for the active channels."""
+    sizes_w = dict(zip(("w_d", "eta", "rho", "nu"), dims["wbar"]))
+    sizes_y = dict(zip(("w_d", "eta", "rho", "nu"), dims["ybar"]))
+    ww, wy = [], []
+    for c in channels:
+        if c == "nu":
+            ww.append(np.eye(sizes_w[c]))
+            wy.append(np.eye(sizes_y[c]))
+        else:
+            M = mults[MULTIPLIER_NAMES[c]]
+            ww.append(M)
+            wy.append(M)
+    empty = np.zeros((0, 0))
+    return block_diag(empty, *ww), block_diag(empty, *wy)
+
+
+def theta_matrices(blocks, dims, channels, X, mults, rho, beta, T=None):
+    """Θ_d of the module docstring for every d, in coordinates ξ = T ξ' (X is then X')."""
+    nx = dims["xi"]
+    T = np.eye(nx) if T is None else T
+    Tinv = np.linalg.inv(T)
+    Ww, Wy = _weights(channels, mults, dims)
+    N = np.hstack([blocks["H"] @ T, blocks["D"], blocks["J"]])
+    Ns = np.hstack([blocks["Cs"] @ T, blocks["Ds"], np.zeros((blocks["Cs"].shape[0],
+                                                               blocks["J"].shape[1]))])
+    const = N.T @ Wy @ N + Ns.T @ Ns - block_diag(beta ** 2 * X, Ww, rho * np.eye(dims["w"]))
+    out = []
+    for A, G in zip(blocks["A"], blocks["G"]):
+        M = Tinv @ np.hstack([A @ T, G, blocks["F"]])
+        out.append(M.T @ X @ M + const)
+    return out
+
+
+class Theorem1Problem:
+    """Theorem 1 for one M_S structure and channel set, compiled once and re-solved (DPP).
+
+    Parameters
+    ----------
+    structure : Lemma2Structure
+    channels : tuple of str
+        Active channels of the models it will be given.
+    """
+
+    def __init__(self, structure, channels):
+        self.structure = structure
+        self.channels = tuple(channels)
+        self.dims = structure.dims()
+        p = structure.plant
+        msize = {"S": p.m, "Omega_u": p.m, "Omega_y": p.p}
+        self.mult_names = [MULTIPLIER_NAMES[c] for c in self.channels if c != "nu"]
+        entries = [("X", (self.dims["xi"],) * 2, True)]
+        entries += [(name, (msize[name],) * 2, True) for name in self.mult_names]
+        entries += [("rho", (1, 1), False)]
+        self.packing = SymPacking(entries)
+        nth = self.dims["xi"] + sum(self._wbar_sizes()) + self.dims["w"]
+        self.block_sizes = [nth] * len(structure.delays) + [self.dims["xi"]] + \
+            [msize[name] for name in self.mult_names]
+        self.lmi = AffineLMIProblem(self.packing.size, self.block_sizes)
+        self.objective = np.zeros(self.packing.size)
+        self.objective[self.packing.slice("rho")] = 1.0
+
+    def _wbar_sizes(self):
+        sizes = dict(zip(("w_d", "eta", "rho", "nu"), self.dims["wbar"]))
+        return [sizes[c] for c in self.channels]
+
+    def evaluate(self, blocks, beta, x, T=None):
+        """Every LMI block at the packed point ``x`` (Θ_d ≺ 0, −X ≺ 0, −multipliers ≺ 0)."""
+        v = self.packing.unpack(x)
+        mats = theta_matrices(blocks, self.dims, self.channels, v["X"], v, float(v["rho"][0, 0]),
+                              beta, T)
+        return mats + [-v["X"]] + [-v[name] for name in self.mult_names]
+
+    def check(self, blocks, beta, x, T=None):
+        """Largest eigenvalue over every block at ``x``, in coordinates T (no margin)."""
+        return max(float(np.linalg.eigvalsh(0.5 * (M + M.T)).max())
+                   for M in self.evaluate(blocks, beta, x, T))
+
+    def _solve_in(self, blocks, beta, T, margin, pd_margin, solver, options):
+        F0, F = affine_coefficients(lambda x: self.evaluate(blocks, beta, x, T),
+                                    self.packing.size)
+        nth = len(self.structure.delays)
+        for j, s in enumerate(self.block_sizes):
+            F0[j] = F0[j] + (margin if j < nth else pd_margin) * np.eye(s).ravel()
+        return self.lmi.solve(self.objective, F0, F, solver, **options)
+
+    def solve(self, model, beta, solver=DEFAULT_SOLVER, margin=1e-7, pd_margin=1e-7,
+              options=None):
+        """Remark 4 for ``model`` (an :class:`InterconnectedModel` with these channels).
+
+        Parameters
+        ----------
+        model : InterconnectedModel
+        beta : float
+            Decay rate, 0 < β <= 1.
+        solver : str
+            One of :data:`design.lmi.SOLVERS`.
+        margin, pd_margin : float
+            Strictness margins: Θ_d ≼ −margin·I and X, multipliers ≽ pd_margin·I, both in the
+            scaled coordinates of each solve (where X is near I).
+        options : dict, optional
+            Passed to the solver through cvxpy.
+
+        Returns
+        -------
+        Theorem1Result
+        """
+        beta = check_beta(beta)
+        if solver not in SOLVERS:
+            raise ValueError(f"design.solver: expected one of {', '.join(SOLVERS)}, "
+                             f"got {solver!r}")
+        if tuple(model.channels) != self.channels:
+            raise ValueError("model channels differ from the compiled problem's")
+        options = dict(options or {})
+        blocks = model.blocks
+        t0 = time.perf_counter()
+        T = self._initial_coordinates(blocks["A"], beta)
+        solves, best = [], None
+        for _ in range(2):
+            out = self._solve_in(blocks, beta, T, margin, pd_margin, solver, options)
+            solves.append(out)
+            if out.x is None:
+                break
+            X_orig = self._original_point(out.x, T)
+            worst = self.check(blocks, beta, X_orig)
+            if out.status == "optimal" and worst < 0:
+                best = (X_orig, worst)
+            # Congruence: coordinates in which this solution's X is I (notes 9b).
+            T = T @ sym_sqrt(self.packing.unpack(out.x)["X"], inverse=True)
+        return self._result(model, beta, solver, solves, best, time.perf_counter() - t0)
+
+    def _initial_coordinates(self, A_list, beta):
+        """T with Tᵀ X₀ T = I for the nominal Lyapunov matrix X₀ of the middle delay."""
+        A = A_list[len(A_list) // 2] / beta
+        if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+            return np.eye(A.shape[0])
+        X0 = solve_discrete_lyapunov(A.T, np.eye(A.shape[0]))
+        return sym_sqrt(X0, inverse=True)
+
+    def _original_point(self, x, T):
+        """The packed point with X' mapped back: X = T⁻ᵀ X' T⁻¹."""
+        v = self.packing.unpack(x)
+        Tinv = np.linalg.inv(T)
+        v["X"] = Tinv.T @ v["X"] @ Tinv
+        return self.packing.pack(v)
+
+    def _result(self, model, beta, solver, solves, best, wall):
+        solve_s = float(sum(o.solve_s for o in solves))
+        common = dict(solver=solver, solve_s=solve_s, wall_s=wall, beta=beta,
+                      sigma_u=model.sigma_u, sigma_y=model.sigma_y,
+                      delays=self.structure.delays, channels=self.channels,
+                      mu=self.structure.mu, solves=[o.status for o in solves])
+        if best is None:
+            last = solves[-1]
+            status = last.status
+            if last.x is not None and status == "optimal":
+                status = "invalid: the solver's point violates the LMIs without margin"
+            return Theorem1Result(False, None, None, None, None, None, None, None, status,
+                                  **common)
+        x, worst = best
+        v = self.packing.unpack(x)
+        rho = float(v["rho"][0, 0])
+        return Theorem1Result(True, float(np.sqrt(rho)), rho, np.linalg.inv(v["X"]), v["X"],
+                              v.get("Omega_u"), v.get("Omega_y"), v.get("S"), "optimal",
+                              worst_eig=worst, **common)
+
+
+def theorem1(model, beta, solver=DEFAULT_SOLVER, margin=1e-7, pd_margin=1e-7, options=None):
+    """Solve Theorem 1 / Remark 4 for an :class:`InterconnectedModel` (compiles a problem).
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> from etpc.runner import plant_from, gains_from
+    >>> from design.interconnection import interconnected_model
+    >>> scn = load_scenario("example1")
+    >>> ms = interconnected_model(plant_from(scn), gains_from(scn), (2, 2), (2, 2), 3e-4, 3e-5)
+    >>> res = theorem1(ms, 0.996)
+    >>> res.feasible, res.gamma > 0
+    (True, True)
+    """
+    return Theorem1Problem(model.structure, model.channels).solve(model, beta, solver, margin,
+                                                                  pd_margin, options)
