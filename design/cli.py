@@ -1,0 +1,157 @@
+"""``etpc design analyze`` (Theorem 1) and ``etpc design ccl`` (Section 5.1) subcommands.
+
+Light at import: cvxpy and the solvers are imported when a command runs. Bad scenarios, bad
+gains and bad design keys exit with status 2 and one line; a solver failure is a status in the
+output, not an error.
+"""
+
+from __future__ import annotations
+
+__all__ = ["register"]
+
+OBJECTIVES = {"sigma_u": "delta_sigma_u", "sigma_y": "delta_sigma_y", "beta": "delta_beta",
+              "gamma": "delta_gamma"}
+
+
+def register(subparsers):
+    from etpc.cli import add_scenario_args
+    p = subparsers.add_parser("design", help="Theorem 1 analysis and CCL co-design (cvxpy)")
+    sub = p.add_subparsers(dest="design_command", required=True, parser_class=type(p))
+    a = sub.add_parser("analyze", help="Theorem 1 / Remark 4: feasibility and minimal γ")
+    add_scenario_args(a)
+    a.set_defaults(func=cmd_analyze)
+    c = sub.add_parser("ccl", help="CCL co-design of K, ℒ, K_w, σ_u, σ_y (Section 5.1)")
+    add_scenario_args(c)
+    c.add_argument("--maximize", metavar="LIST", help="comma list of sigma_u, sigma_y")
+    c.add_argument("--minimize", metavar="LIST", help="gamma (and/or beta's decrement)")
+    c.add_argument("--iterations", type=int, metavar="N", help="override design.ccl.iterations")
+    c.add_argument("--out", metavar="PATH.toml", help="write the designed scenario")
+    c.set_defaults(func=cmd_ccl)
+
+
+def _setup(args):
+    """Scenario, plant, gains, bounds and solver, with every input error as a CliError."""
+    from etpc.cli import CliError, scenario_from_args
+    from etpc.runner import gains_from, links_from, plant_from
+    scn = scenario_from_args(args)
+    try:
+        plant = plant_from(scn)
+        sc, ca = links_from(scn)
+        gains = gains_from(scn).checked(plant)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    solver = scn["design"]["solver"]
+    if solver == "auto":
+        from .theorem1 import DEFAULT_SOLVER
+        solver = DEFAULT_SOLVER
+    return scn, plant, gains, sc.bounds, ca.bounds, solver
+
+
+def _lower_bound(model):
+    """max over d of the H∞ norm of M_S's w → y_s channel at σ = 0 (notes 9.3)."""
+    from .hinf import hinf_norm
+    b = model.blocks
+    return max(hinf_norm(A, b["F"], b["Cs"]) for A in b["A"])
+
+
+def cmd_analyze(args):
+    from etpc.cli import CliError, print_json
+    from .interconnection import interconnected_model
+    from .theorem1 import theorem1
+    scn, plant, gains, scb, cab, solver = _setup(args)
+    d = scn["design"]
+    try:
+        model = interconnected_model(plant, gains, scb, cab, scn["trigger"]["sigma_u"],
+                                     scn["trigger"]["sigma_y"])
+        res = theorem1(model, d["beta"], solver, d["margin"], d["pd_margin"])
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    out = res.as_dict()
+    out.update(scenario=scn["name"], sc_bounds=list(scb), ca_bounds=list(cab),
+               k_w=model.Kw.tolist(), hinf_lower_bound=_lower_bound(model))
+    if args.json:
+        print_json(out)
+        return
+    print(f"scenario {scn['name']}: Theorem 1, SC delays {scb[0]}..{scb[1]}, CA {cab[0]}..{cab[1]}")
+    gamma = "-" if res.gamma is None else f"{res.gamma:.6g}"
+    for key, val in (("feasible", res.feasible), ("status", res.status), ("gamma", gamma),
+                     ("H∞ lower bound", f"{out['hinf_lower_bound']:.6g}"),
+                     ("beta", res.beta), ("sigma_u", res.sigma_u), ("sigma_y", res.sigma_y),
+                     ("solver", f"{res.solver} ({res.solve_s:.3f} s in solver)")):
+        print(f"  {key:16s} {val}")
+
+
+def _settings(scn, args):
+    from etpc.cli import CliError
+    from .ccl import CCLSettings
+    knobs = dict(scn["design"]["ccl"])
+    chosen = []
+    for flag in ("maximize", "minimize"):
+        for name in filter(None, (getattr(args, flag) or "").split(",")):
+            name = name.strip()
+            allowed = ("sigma_u", "sigma_y") if flag == "maximize" else ("gamma", "beta")
+            if name not in allowed:
+                raise CliError(f"--{flag}: unknown objective {name!r}; accepts "
+                               f"{', '.join(allowed)}")
+            chosen.append(name)
+    if chosen:
+        for name, key in OBJECTIVES.items():
+            if name not in chosen:
+                knobs[key] = 0.0
+    if args.iterations is not None:
+        if args.iterations < 1:
+            raise CliError(f"--iterations: expected a whole number >= 1, got {args.iterations}")
+        knobs["iterations"] = args.iterations
+    return CCLSettings(**knobs)
+
+
+def cmd_ccl(args):
+    from etpc.cli import CliError, print_json
+    from .ccl import ccl
+    scn, plant, gains, scb, cab, solver = _setup(args)
+    settings = _settings(scn, args)
+    d = scn["design"]
+    trig = scn["trigger"]
+    try:
+        res = ccl(plant, gains, scb, cab, trig["sigma_u"], trig["sigma_y"], d["beta"], settings,
+                  solver, d["margin"], d["pd_margin"])
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    out = res.as_dict()
+    out.update(scenario=scn["name"], sc_bounds=list(scb), ca_bounds=list(cab))
+    if args.out and res.verified:
+        _write_design(args.out, scn, res)
+        out["out"] = args.out
+    if args.json:
+        print_json(out)
+        return
+    start = "-" if res.start.gamma is None else f"{res.start.gamma:.6g}"
+    print(f"scenario {scn['name']}: CCL, {len(res.history)} iterations, "
+          f"verified {res.verified}, improved {res.improved}")
+    print(f"  start   gamma {start}  sigma_u {trig['sigma_u']:.4g}  sigma_y {trig['sigma_y']:.4g}")
+    if res.verified:
+        print(f"  design  gamma {res.gamma:.6g}  sigma_u {res.sigma_u:.4g}  "
+              f"sigma_y {res.sigma_y:.4g}  beta {res.beta:.4g}")
+        print(f"  K {res.K.tolist()}  L {res.L.ravel().tolist()}  K_w {res.Kw.tolist()}")
+    if args.out and not res.verified:
+        raise CliError(f"--out: not written, the starting design is not verified "
+                       f"({res.start.status})")
+
+
+def _write_design(path, scn, res):
+    import copy
+    from .toml_out import write_scenario
+    new = copy.deepcopy(scn)
+    new["name"] = f"{scn['name']}-ccl"
+    new["description"] = (f"CCL design from {scn['name']}: γ = {res.gamma:.4g} "
+                          f"(Theorem 1, β = {res.beta:.4g})")
+    c = new["controller"]
+    c.update(K=res.K.tolist(), L=res.L.tolist(), k_w=res.Kw.tolist(), paper_k_w=None)
+    a = res.analysis
+    new["trigger"].update(sigma_u=float(res.sigma_u), sigma_y=float(res.sigma_y))
+    if a.Omega_u is not None:
+        new["trigger"]["omega_u"] = a.Omega_u.tolist()
+    if a.Omega_y is not None:
+        new["trigger"]["omega_y"] = a.Omega_y.tolist()
+    new["design"]["beta"] = float(res.beta)
+    write_scenario(path, new, header=f"Written by `etpc design ccl {scn['name']}`.")
