@@ -15,16 +15,26 @@ import time
 
 import numpy as np
 
+from etpc.model import Gains
 from etpc.runner import gains_from, links_from, plant_from
 from etpc.scenario import load_scenario
 
 from design.ccl import CCLSettings, ccl
+from design.gains import placed_observer
 from design.interconnection import interconnected_model
 from design.lmi import SOLVERS
 from design.theorem1 import Theorem1Problem
 
 
 def _model(name):
+    if name == "example2-slowL":
+        # Example 2's bounds (17 LMIs) with a slower ESO, ℒ placing 𝒜 − ℒ𝒞 at 0.97..0.98,
+        # σ = 0 and β = 1: the (37) gains give an infeasible Theorem 1, this one a feasible one.
+        scn = load_scenario("example2")
+        plant = plant_from(scn)
+        gains = Gains(gains_from(scn).K, placed_observer(plant, [0.97, 0.975, 0.98]))
+        sc, ca = links_from(scn)
+        return interconnected_model(plant, gains, sc.bounds, ca.bounds, 0.0, 0.0), 1.0
     scn = load_scenario(name)
     sc, ca = links_from(scn)
     trig = scn["trigger"]
@@ -32,21 +42,26 @@ def _model(name):
                                 trig["sigma_u"], trig["sigma_y"]), scn["design"]["beta"]
 
 
+# SCS otherwise runs to its default 100000 iterations (90 s on example2-slowL) and still fails.
+OPTIONS = {"SCS": {"max_iters": 5000}}
+
+
 def measure(repeats=2):
     """name -> number: Theorem 1 seconds and γ per example and solver, CCL s/iteration."""
     out = {}
-    for name in ("example1", "example2"):
+    for name in ("example1", "example2", "example2-slowL"):
         model, beta = _model(name)
         problem = Theorem1Problem(model.structure, model.channels)
-        for solver in SOLVERS:
+        for solver in ("auto",) + SOLVERS:
             best, res = np.inf, None
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                res = problem.solve(model, beta, solver)
+                res = problem.solve(model, beta, solver, options=OPTIONS.get(solver))
                 best = min(best, time.perf_counter() - t0)
             out[f"theorem1_{name}_{solver}_s"] = best
             out[f"theorem1_{name}_{solver}_gamma"] = res.gamma if res.feasible else float("nan")
-            out[f"theorem1_{name}_{solver}_lmis"] = len(model.structure.delays)
+            out[f"theorem1_{name}_{solver}_feasible"] = float(res.feasible)
+        out[f"theorem1_{name}_lmis"] = len(model.structure.delays)
     scn = load_scenario("example1")
     res = ccl(plant_from(scn), gains_from(scn), (2, 2), (2, 2), 3e-4, 3e-5, 0.996,
               CCLSettings(iterations=6))

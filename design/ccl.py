@@ -32,7 +32,7 @@ from .interconnection import (CHANNELS, DesignError, InterconnectedModel, check_
                               restrict)
 from .gains import steady_state_maps
 from .lmi import AffineLMIProblem, SymPacking, affine_coefficients, sym_sqrt
-from .theorem1 import DEFAULT_SOLVER, MULTIPLIER_NAMES, Theorem1Problem, theta_matrices
+from .theorem1 import AUTO_ORDER, DEFAULT_SOLVER, MULTIPLIER_NAMES, Theorem1Problem, theta_matrices
 
 __all__ = ["CCLSettings", "CCLResult", "ccl"]
 
@@ -103,6 +103,7 @@ class CCLResult:
     start: object
     history: list = field(default_factory=list)
     seconds_per_iteration: list = field(default_factory=list)
+    interrupted: bool = False
 
     def as_dict(self):
         out = {"verified": self.verified, "improved": self.improved,
@@ -110,6 +111,7 @@ class CCLResult:
                "sigma_u": self.sigma_u, "sigma_y": self.sigma_y, "beta": self.beta,
                "gamma": self.gamma, "start_gamma": self.start.gamma,
                "iterations": len(self.history), "history": self.history,
+               "interrupted": self.interrupted,
                "seconds_per_iteration": self.seconds_per_iteration}
         a = self.analysis.as_dict()
         for key in ("feasible", "omega_u", "omega_y", "status", "solve_s"):
@@ -211,7 +213,11 @@ class _CCLStep:
         for var, partner in (("X", "Y"), ("Y", "X"), ("Omega_y", "Xy"), ("Xy", "Omega_y")):
             if partner in lin:
                 c += self._trace_weights(var, lin[partner])
-        return self.lmi.solve(c, F0, F, solver)
+        for name in AUTO_ORDER if solver == "auto" else (solver,):
+            out = self.lmi.solve(c, F0, F, name)
+            if out.status in ("optimal", "infeasible"):
+                break
+        return out
 
     def unpack(self, x):
         v = self.packing.unpack(x)
@@ -270,70 +276,86 @@ def ccl(plant, gains, sc_bounds, ca_bounds, sigma_u, sigma_y, beta, settings=CCL
     K, L, Kw = start_model.K, start_model.L, start_model.Kw
     analysis = Theorem1Problem(structure, channels)
     step = _CCLStep(structure, channels, settings.k_w == "steady_state")
-    start = analysis.solve(_model(structure, channels, K, L, Kw, su, sy), beta, solver, margin,
-                           pd_margin)
+    def build(K, L, Kw, su, sy):
+        return _model(structure, channels, K, L, Kw, su, sy)
+
+    start = analysis.solve(build(K, L, Kw, su, sy), beta, solver, margin, pd_margin)
     result = CCLResult(start.feasible, False, K, L, Kw, su, sy, beta, start.gamma, start, start)
     if not start.feasible:
         return result
+    state = {"K": K, "L": L, "Kw": Kw, "sigma_u": su, "sigma_y": sy, "beta": beta,
+             "analysis": start}
     deltas = np.array([settings.delta_sigma_u, settings.delta_sigma_y, settings.delta_beta,
                        settings.delta_gamma])
     initial = np.abs(deltas)
-    current = start
-    for it in range(settings.iterations):
-        if not np.any(initial) or np.all(np.abs(deltas) <= settings.min_step * initial):
-            break
-        t0 = time.perf_counter()
-        tsu, tsy = su + deltas[0], sy + deltas[1]
-        tbeta, tgamma = beta - deltas[2], current.gamma + deltas[3]
-        entry = {"iteration": it + 1, "sigma_u": tsu, "sigma_y": tsy, "beta": tbeta,
-                 "gamma_target": tgamma}
-        if not (0 < tbeta <= 1 and tgamma > 0):
-            deltas = deltas / settings.divisor
-            entry.update(ccl_status="skipped: target out of range", accepted=False)
+    try:
+        for it in range(settings.iterations):
+            if not np.any(initial) or np.all(np.abs(deltas) <= settings.min_step * initial):
+                break
+            t0 = time.perf_counter()
+            entry = _iteration(it + 1, state, deltas, plant, analysis, step, build, settings,
+                               solver, margin, pd_margin)
+            if not entry["accepted"]:
+                deltas = deltas / settings.divisor   # steps (iv)-(v)
+            entry["seconds"] = time.perf_counter() - t0
             result.history.append(entry)
-            continue
-        T = sym_sqrt(current.lyapunov, inverse=True)
-        lin = {"X": np.eye(len(T)), "Y": np.eye(len(T))}
-        if current.Omega_y is not None and "Omega_y" in step.mults:
-            lin |= {"Omega_y": current.Omega_y, "Xy": np.linalg.inv(current.Omega_y)}
-        out = step.solve(lin, tsu, tsy, tbeta, tgamma ** 2, T, margin, pd_margin, solver)
-        entry["ccl_status"] = out.status
-        accepted = False
-        if out.status == "optimal":
-            v = step.unpack(out.x)
-            entry["mixed_check"] = _mixed_check(analysis, structure, channels, v, T, tsu, tsy,
-                                                tbeta, tgamma ** 2, settings)
-            nK, nL = v["K"], v["L"]
-            try:
-                nKw = v["Kw"]
-                Gains(nK, nL, nKw).checked(plant)
-                res = analysis.solve(_model(structure, channels, nK, nL, nKw, tsu, tsy), tbeta,
-                                     solver, margin, pd_margin)
-                entry["verify_status"] = res.status
-                entry["gamma"] = res.gamma
-                accepted = res.feasible and res.gamma <= tgamma * (1 + 1e-6)
-            except ValueError as exc:  # non-Schur gains or no steady state: not a design
-                entry["verify_status"] = f"rejected: {exc}"
-            if accepted:
-                K, L, Kw, su, sy, beta, current = nK, nL, nKw, tsu, tsy, tbeta, res
-        if not accepted:
-            deltas = deltas / settings.divisor
-        entry["accepted"] = accepted
-        entry["seconds"] = time.perf_counter() - t0
-        result.history.append(entry)
-        result.seconds_per_iteration.append(entry["seconds"])
-        if progress:
-            progress(entry)
-    improved = current is not start
-    return CCLResult(True, improved, K, L, Kw, su, sy, beta, current.gamma, current, start,
-                     result.history, result.seconds_per_iteration)
+            result.seconds_per_iteration.append(entry["seconds"])
+            if progress:
+                progress(entry)
+    except KeyboardInterrupt:
+        # Keep what was verified so far; the caller still gets (and can write) it.
+        result.interrupted = True
+    current = state["analysis"]
+    return CCLResult(True, current is not start, state["K"], state["L"], state["Kw"],
+                     state["sigma_u"], state["sigma_y"], state["beta"], current.gamma, current,
+                     start, result.history, result.seconds_per_iteration, result.interrupted)
 
 
-def _mixed_check(analysis, structure, channels, v, T, su, sy, beta, rho, settings):
+def _iteration(number, state, deltas, plant, analysis, step, build, settings, solver, margin,
+               pd_margin):
+    """Steps (iii)-(v) once; updates ``state`` when the design is verified and accepted."""
+    current = state["analysis"]
+    tsu, tsy = state["sigma_u"] + deltas[0], state["sigma_y"] + deltas[1]
+    tbeta, tgamma = state["beta"] - deltas[2], current.gamma + deltas[3]
+    entry = {"iteration": number, "sigma_u": float(tsu), "sigma_y": float(tsy),
+             "beta": float(tbeta), "gamma_target": float(tgamma), "accepted": False}
+    if not (0 < tbeta <= 1 and tgamma > 0):
+        entry["ccl_status"] = "skipped: target out of range"
+        return entry
+    # Coordinates in which the current verified Lyapunov matrix is I (notes 9b).
+    T = sym_sqrt(current.lyapunov, inverse=True)
+    lin = {"X": np.eye(len(T)), "Y": np.eye(len(T))}
+    if current.Omega_y is not None and "Omega_y" in step.mults:
+        lin |= {"Omega_y": current.Omega_y, "Xy": np.linalg.inv(current.Omega_y)}
+    out = step.solve(lin, tsu, tsy, tbeta, tgamma ** 2, T, margin, pd_margin, solver)
+    entry["ccl_status"] = out.status
+    if out.status != "optimal":
+        return entry
+    v = step.unpack(out.x)
+    entry["mixed_check"] = _mixed_check(analysis, step, v, T, tsu, tsy, tbeta, tgamma ** 2,
+                                        settings)
+    try:
+        Gains(v["K"], v["L"], v["Kw"]).checked(plant)
+    except ValueError as exc:  # non-Schur gains are not a design
+        entry["verify_status"] = f"rejected: {exc}"
+        return entry
+    res = analysis.solve(build(v["K"], v["L"], v["Kw"], tsu, tsy), tbeta, solver, margin,
+                         pd_margin)
+    entry["verify_status"] = res.status
+    entry["gamma"] = res.gamma
+    if res.feasible and res.gamma <= tgamma * (1 + 1e-6):
+        entry["accepted"] = True
+        state.update(K=v["K"], L=v["L"], Kw=v["Kw"], sigma_u=tsu, sigma_y=tsy, beta=tbeta,
+                     analysis=res)
+    return entry
+
+
+def _mixed_check(analysis, step, v, T, su, sy, beta, rho, settings):
     """Step (v) as printed: (25) at P = m₁P* + (1 − m₁)Q*⁻¹, Ω_y = m₂Ω_y* + (1 − m₂)X_y*⁻¹."""
     Tinv = np.linalg.inv(T)
     X = settings.m1 * v["X"] + (1 - settings.m1) * np.linalg.inv(v["Y"])
     X = Tinv.T @ X @ Tinv
+    channels = step.channels
     mults = {}
     for c in channels:
         if c == "rho":
@@ -342,6 +364,6 @@ def _mixed_check(analysis, structure, channels, v, T, su, sy, beta, rho, setting
         elif c != "nu":
             name = MULTIPLIER_NAMES[c]
             mults[name] = np.linalg.inv(v[name])
-    model = _model(structure, channels, v["K"], v["L"], v["Kw"], su, sy)
+    model = _model(step.s, channels, v["K"], v["L"], v["Kw"], su, sy)
     mats = theta_matrices(model.blocks, analysis.dims, channels, X, mults, rho, beta)
     return bool(max(np.linalg.eigvalsh(M).max() for M in mats) < 0)

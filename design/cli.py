@@ -41,9 +41,6 @@ def _setup(args):
     except ValueError as exc:
         raise CliError(str(exc)) from None
     solver = scn["design"]["solver"]
-    if solver == "auto":
-        from .theorem1 import DEFAULT_SOLVER
-        solver = DEFAULT_SOLVER
     return scn, plant, gains, sc.bounds, ca.bounds, solver
 
 
@@ -118,13 +115,21 @@ def cmd_ccl(args):
     except ValueError as exc:
         raise CliError(str(exc)) from None
     out = res.as_dict()
-    out.update(scenario=scn["name"], sc_bounds=list(scb), ca_bounds=list(cab))
+    out.update(scenario=scn["name"], sc_bounds=list(scb), ca_bounds=list(cab), out=None)
     if args.out and res.verified:
         _write_design(args.out, scn, res)
         out["out"] = args.out
     if args.json:
         print_json(out)
-        return
+    else:
+        _print_ccl(scn, res)
+    if args.out and not res.verified:
+        raise CliError(f"--out: not written, the starting design is not verified by "
+                       f"Theorem 1 ({res.start.status})")
+
+
+def _print_ccl(scn, res):
+    trig = scn["trigger"]
     start = "-" if res.start.gamma is None else f"{res.start.gamma:.6g}"
     print(f"scenario {scn['name']}: CCL, {len(res.history)} iterations, "
           f"verified {res.verified}, improved {res.improved}")
@@ -133,9 +138,8 @@ def cmd_ccl(args):
         print(f"  design  gamma {res.gamma:.6g}  sigma_u {res.sigma_u:.4g}  "
               f"sigma_y {res.sigma_y:.4g}  beta {res.beta:.4g}")
         print(f"  K {res.K.tolist()}  L {res.L.ravel().tolist()}  K_w {res.Kw.tolist()}")
-    if args.out and not res.verified:
-        raise CliError(f"--out: not written, the starting design is not verified "
-                       f"({res.start.status})")
+    if res.interrupted:
+        print("  interrupted: the design above is the best verified so far")
 
 
 def _write_design(path, scn, res):

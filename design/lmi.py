@@ -144,7 +144,8 @@ class AffineLMIProblem:
                 # An inaccurate solve is reported through the status, not a warning.
                 warnings.simplefilter("ignore", UserWarning)
                 self.problem.solve(solver=solver, **options)
-        except cp.error.SolverError as exc:
+        except (cp.error.SolverError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            # Solvers also fail by raising their own errors (SCS: "ScsWork allocation error").
             wall = time.perf_counter() - t0
             return SolveOutcome(f"solver_error: {str(exc).splitlines()[0]}", None, None, wall,
                                 wall)

@@ -19,7 +19,8 @@ DESIGN_SECTION = {
                   "decay rate β of Theorem 1 (V_{k+1} < β² V_k); the paper uses 0.996",
                   "a number in (0, 1]"),
     "solver": Field(_choice(*SOLVER_CHOICES), "auto",
-                    "SDP solver for the LMIs; auto: the measured fastest accurate one (CLARABEL)",
+                    "SDP solver for the LMIs; auto: CLARABEL (fastest measured), then CVXOPT "
+                    "when Clarabel returns no verified point",
                     "\"auto\", \"CVXOPT\", \"CLARABEL\" or \"SCS\""),
     "margin": Field(_number(0), 1e-7,
                     "strictness margin: Θ_d ≼ −margin·I in the scaled coordinates",

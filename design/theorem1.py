@@ -33,8 +33,13 @@ from .lmi import SOLVERS, AffineLMIProblem, SymPacking, affine_coefficients, sym
 __all__ = ["Theorem1Result", "Theorem1Problem", "theorem1", "theta_matrices",
            "DEFAULT_SOLVER", "MULTIPLIER_NAMES"]
 
-#: Fastest solver that is accurate on these LMIs (docs/design.md, benchmarks/bench_design.py).
-DEFAULT_SOLVER = "CLARABEL"
+#: "auto" tries these in turn until one returns a verified point (docs/design.md): Clarabel was
+#: the fastest on Examples 1 and 2 (benchmarks/bench_design.py), CVXOPT succeeds on some
+#: problems where Clarabel stops at "optimal_inaccurate". SCS fails the no-margin re-check.
+AUTO_ORDER = ("CLARABEL", "CVXOPT")
+DEFAULT_SOLVER = "auto"
+#: Solves per solver: the first in Lyapunov-scaled coordinates, then congruence re-solves.
+MAX_SOLVES = 3
 #: Name of the free multiplier of each channel (ν has the fixed multiplier I).
 MULTIPLIER_NAMES = {"w_d": "S", "eta": "Omega_u", "rho": "Omega_y"}
 
@@ -190,7 +195,7 @@ class Theorem1Problem:
         beta : float
             Decay rate, 0 < β <= 1.
         solver : str
-            One of :data:`design.lmi.SOLVERS`.
+            ``"auto"`` (:data:`AUTO_ORDER`) or one of :data:`design.lmi.SOLVERS`.
         margin, pd_margin : float
             Strictness margins: Θ_d ≼ −margin·I and X, multipliers ≽ pd_margin·I, both in the
             scaled coordinates of each solve (where X is near I).
@@ -202,17 +207,25 @@ class Theorem1Problem:
         Theorem1Result
         """
         beta = check_beta(beta)
-        if solver not in SOLVERS:
-            raise ValueError(f"design.solver: expected one of {', '.join(SOLVERS)}, "
+        if solver != "auto" and solver not in SOLVERS:
+            raise ValueError(f"design.solver: expected auto or one of {', '.join(SOLVERS)}, "
                              f"got {solver!r}")
         if tuple(model.channels) != self.channels:
             raise ValueError("model channels differ from the compiled problem's")
-        options = dict(options or {})
-        blocks = model.blocks
         t0 = time.perf_counter()
+        solves = []
+        for name in AUTO_ORDER if solver == "auto" else (solver,):
+            best = self._solve_with(model.blocks, beta, name, margin, pd_margin,
+                                    dict(options or {}), solves)
+            if best is not None or solves[-1].status == "infeasible":
+                break
+        return self._result(model, beta, name, solves, best, time.perf_counter() - t0)
+
+    def _solve_with(self, blocks, beta, solver, margin, pd_margin, options, solves):
+        """Up to :data:`MAX_SOLVES` solves with congruences; the verified optimal point."""
         T = self._initial_coordinates(blocks["A"], beta)
-        solves, best = [], None
-        for _ in range(2):
+        best = None
+        for i in range(MAX_SOLVES):
             out = self._solve_in(blocks, beta, T, margin, pd_margin, solver, options)
             solves.append(out)
             if out.x is None:
@@ -221,9 +234,11 @@ class Theorem1Problem:
             worst = self.check(blocks, beta, X_orig)
             if out.status == "optimal" and worst < 0:
                 best = (X_orig, worst)
+                if i >= 1:
+                    break
             # Congruence: coordinates in which this solution's X is I (notes 9b).
             T = T @ sym_sqrt(self.packing.unpack(out.x)["X"], inverse=True)
-        return self._result(model, beta, solver, solves, best, time.perf_counter() - t0)
+        return best
 
     def _initial_coordinates(self, A_list, beta):
         """T with Tᵀ X₀ T = I for the nominal Lyapunov matrix X₀ of the middle delay."""

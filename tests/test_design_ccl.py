@@ -121,3 +121,34 @@ def test_cli_ccl_out_simulates_with_fewer_transmissions(tmp_path, capsys):
     assert new["sc_transmissions"] + new["ca_transmissions"] < \
         old["sc_transmissions"] + old["ca_transmissions"]
     assert main(["design", "ccl", "example1", "--maximize", "gamma"]) == 2
+
+
+def test_ccl_gamma_respects_the_hinf_lower_bound(example1, designed):
+    from design.hinf import hinf_norm
+    plant, gains = example1
+    model = interconnected_model(plant, type(gains)(designed.K, designed.L, designed.Kw),
+                                 (2, 2), (2, 2), 0.0, 0.0)
+    b = model.blocks
+    assert designed.gamma >= hinf_norm(b["A"][0], b["F"], b["Cs"])
+
+
+def test_ccl_interrupted_keeps_the_best_verified_design(example1):
+    plant, gains = example1
+    seen = []
+
+    def stop_after_first(entry):
+        seen.append(entry)
+        raise KeyboardInterrupt
+    res = ccl(plant, gains, (2, 2), (2, 2), 3e-4, 3e-5, 0.996, CCLSettings(iterations=5),
+              progress=stop_after_first)
+    assert res.interrupted and res.verified and len(res.history) == 1
+    assert res.gamma == (res.analysis.gamma if res.improved else res.start.gamma)
+
+
+def test_cli_ccl_unverified_start_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "x.toml"
+    assert main(["design", "ccl", "example2", "--iterations", "1", "--json",
+                 "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["verified"] is False and not out.exists()
+    assert "--out: not written" in captured.err
