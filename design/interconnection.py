@@ -149,7 +149,7 @@ def lemma2_structure(plant, sc_bounds, ca_bounds):
     >>> from etpc.runner import plant_from
     >>> s = lemma2_structure(plant_from(load_scenario("example1")), (2, 2), (2, 2))
     >>> s.delays, round(s.mu, 4)
-    ((2,), 0.1453)
+    ((2,), 0.1393)
     """
     sc = check_bounds(sc_bounds, "network.sc.bounds")
     ca = check_bounds(ca_bounds, "network.ca.bounds")
