@@ -236,8 +236,13 @@ class Theorem1Problem:
                 best = (X_orig, worst)
                 if i >= 1:
                     break
-            # Congruence: coordinates in which this solution's X is I (notes 9b).
-            T = T @ sym_sqrt(self.packing.unpack(out.x)["X"], inverse=True)
+            # Congruence: coordinates in which this solution's X is I (notes 9b), only from a
+            # point whose X is safely positive definite (SCS can return indefinite ones).
+            Xp = self.packing.unpack(out.x)["X"]
+            eig = np.linalg.eigvalsh(0.5 * (Xp + Xp.T))
+            if eig.min() <= 0 or eig.max() > 1e12 * eig.min():
+                break
+            T = T @ sym_sqrt(Xp, inverse=True)
         return best
 
     def _initial_coordinates(self, A_list, beta):

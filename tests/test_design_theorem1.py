@@ -152,3 +152,21 @@ def test_bad_input_fails_before_any_solver(no_solver):
             theorem1(model, beta)
     with pytest.raises(ModelError, match="A: must be invertible"):
         Plant(A=[[1, 0], [0, 0]], B=[0, 1], F=[0, 1], C=[[1, 0]], Cs=[[1, 0]], Ts=0.1)
+
+
+def test_scs_indefinite_points_end_as_a_status():
+    """SCS returns points with an indefinite X on this problem: a status, never a crash."""
+    from design.gains import placed_observer
+    scn = load_scenario("example2")
+    plant = plant_from(scn)
+    sc, ca = links_from(scn)
+    gains = Gains(gains_from(scn).K, placed_observer(plant, [0.97, 0.975, 0.98]))
+    model = interconnected_model(plant, gains, sc.bounds, ca.bounds, 0.0, 0.0)
+    pb = Theorem1Problem(model.structure, model.channels)
+    res = pb.solve(model, 1.0, "SCS", options={"max_iters": 2000})
+    assert isinstance(res.status, str)
+    assert res.feasible == (res.gamma is not None)
+    good = pb.solve(model, 1.0)
+    assert good.feasible and good.solver == "CLARABEL"
+    if res.feasible:
+        assert res.gamma == pytest.approx(good.gamma, rel=1e-3)
