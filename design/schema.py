@@ -43,13 +43,14 @@ DESIGN_SECTION = {
         "divisor": Field(_number(1, lo_open=True), 2.0,
                          "h of steps (iv)-(v): increments are divided by h after a failure",
                          "a number > 1"),
-        "m1": Field(_number(0, 1), 0.5, "step (v) mixing P = m1 P* + (1 − m1) Q*⁻¹",
-                    "a number in [0, 1]"),
+        "m1": Field(_number(0, 1), 0.5,
+                    "step (v) mixing P = m1 P* + (1 − m1) Q*⁻¹ (recorded as mixed_check; "
+                    "acceptance is Theorem 1 re-solved)", "a number in [0, 1]"),
         "m2": Field(_number(0, 1), 0.5, "step (v) mixing Ω_y = m2 Ω_y* + (1 − m2) X_y*⁻¹",
                     "a number in [0, 1]"),
         "k_w": Field(_choice("steady_state", "free"), "steady_state",
-                     "K_w of a CCL design: recomputed from the steady-state condition (notes 5) "
-                     "or the CCL's free variable",
+                     "K_w of a CCL design: tied to K by the affine steady-state map (notes 5), "
+                     "or a free LMI variable",
                      "\"steady_state\" or \"free\""),
         "min_step": Field(_number(0, 1, lo_open=True), 1e-3,
                           "stop when every increment has shrunk below min_step × its start",
