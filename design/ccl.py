@@ -10,11 +10,11 @@ variables (Lyapunov matrix X, its relaxed inverse Y) the block for each SC delay
 
 with T_w̄ = diag(S̃, Ω̃_u, I, I) scaling the w_d and η columns (S̃ = S⁻¹, Ω̃_u = Ω_u⁻¹), so that
 W̃_w̄ = diag(S̃, Ω̃_u, Ω_y, I_n) and W̃_ȳ = diag(S̃, Ω̃_u, X_y, I_m) are linear; this is (29)
-written with the corrected blocks of M_S. Step (v) re-solves Theorem 1 with the gains found
-(with ``k_w = "steady_state"`` the CCL's K_w is
-tied to K by the affine steady-state map of :func:`design.gains.steady_state_maps`); only a design that passes it is
-accepted, and the paper's mixed-P check (m₁, m₂) is recorded beside it. The step (iii) problem
-is compiled once (DPP); every iteration passes new numbers.
+written with the corrected blocks of M_S. With ``k_w = "steady_state"`` the CCL's K_w is tied
+to K by the affine steady-state map of :func:`design.gains.steady_state_maps`, so every design
+keeps steady-state rejection. Step (v) re-solves Theorem 1 with the gains found; only a design
+that passes it is accepted, and the paper's mixed-P check (m₁, m₂) is recorded beside it. The
+step (iii) problem is compiled once (DPP); every iteration passes new numbers.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ class CCLSettings:
     delta_sigma_u: float = 1e-3
     delta_sigma_y: float = 3e-4
     delta_beta: float = 0.0
-    delta_gamma: float = -2.0
+    delta_gamma: float = -0.2
     divisor: float = 2.0
     m1: float = 0.5
     m2: float = 0.5
@@ -57,8 +57,9 @@ class CCLSettings:
             raise DesignError(f"design.ccl.iterations: expected >= 1, got {self.iterations}")
         for name in ("delta_sigma_u", "delta_sigma_y", "delta_beta"):
             check_sigma(getattr(self, name), f"design.ccl.{name}")
-        if not self.delta_gamma <= 0:
-            raise DesignError(f"design.ccl.delta_gamma: expected <= 0, got {self.delta_gamma}")
+        if not -1 < self.delta_gamma <= 0:
+            raise DesignError(f"design.ccl.delta_gamma: expected a number in (-1, 0], got "
+                              f"{self.delta_gamma}")
         if not self.divisor > 1:
             raise DesignError(f"design.ccl.divisor: expected > 1, got {self.divisor}")
         for name in ("m1", "m2"):
@@ -316,10 +317,11 @@ def _iteration(number, state, deltas, plant, analysis, step, build, settings, so
     """Steps (iii)-(v) once; updates ``state`` when the design is verified and accepted."""
     current = state["analysis"]
     tsu, tsy = state["sigma_u"] + deltas[0], state["sigma_y"] + deltas[1]
-    tbeta, tgamma = state["beta"] - deltas[2], current.gamma + deltas[3]
+    # The γ step is relative (design.schema): the target stays positive at any scale.
+    tbeta, tgamma = state["beta"] - deltas[2], current.gamma * (1 + deltas[3])
     entry = {"iteration": number, "sigma_u": float(tsu), "sigma_y": float(tsy),
              "beta": float(tbeta), "gamma_target": float(tgamma), "accepted": False}
-    if not (0 < tbeta <= 1 and tgamma > 0):
+    if not 0 < tbeta <= 1:
         entry["ccl_status"] = "skipped: target out of range"
         return entry
     # Coordinates in which the current verified Lyapunov matrix is I (notes 9b).

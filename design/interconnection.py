@@ -45,7 +45,7 @@ from .hinf import fir_hinf_norm
 
 __all__ = ["DesignError", "CHANNELS", "PRINTED_VARIANTS", "Lemma2Structure", "lemma2_structure",
            "InterconnectedModel", "interconnected_model", "ms_blocks", "check_bounds",
-           "check_sigma", "check_beta", "pi_taps"]
+           "check_sigma", "check_beta", "pi_taps", "active_channels", "restrict"]
 
 CHANNELS = ("w_d", "eta", "rho", "nu")
 #: Printed forms of (24) the notes correct; selectable to find which one gives the paper's γ.
@@ -271,12 +271,6 @@ class InterconnectedModel:
         """(ȳ_k, y_{s,k}) of (22), (72)."""
         b = self.blocks
         return b["H"] @ xi + b["D"] @ wbar + b["J"] @ w, b["Cs"] @ xi + b["Ds"] @ wbar
-
-    def wbar_index(self):
-        return _channel_index(self.structure.dims()["wbar"], self.channels)
-
-    def ybar_index(self):
-        return _channel_index(self.structure.dims()["ybar"], self.channels)
 
 
 def restrict(blocks, structure, channels):

@@ -37,9 +37,10 @@ DESIGN_SECTION = {
                                "a number >= 0"),
         "delta_beta": Field(_number(0), 0.0, "decrement δ_β of β per iteration (step iii)",
                             "a number >= 0"),
-        "delta_gamma": Field(_number(hi=0), -2.0,
-                             "change δ_γ of the γ target per iteration (< 0 improves γ)",
-                             "a number <= 0"),
+        "delta_gamma": Field(_number(-1, 0, lo_open=True), -0.2,
+                             "relative change of the γ target per iteration, γ ← γ (1 + δ_γ) "
+                             "(< 0 improves γ; relative so that it fits any γ scale)",
+                             "a number in (-1, 0]"),
         "divisor": Field(_number(1, lo_open=True), 2.0,
                          "h of steps (iv)-(v): increments are divided by h after a failure",
                          "a number > 1"),
