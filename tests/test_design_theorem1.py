@@ -27,13 +27,14 @@ def lower_bounds(model):
     b, s = model.blocks, model.structure
     taps = s.taps
     out = []
-    for A, G in zip(b["A"], b["G"]):
+    assert model.channels[-1] == "nu"
+    m = model.K.shape[0]
+    # u_d = [K_z, −I, −𝒦] ξ + K_w w at σ = 0: the last ȳ rows (the ν channel's input).
+    Hud, Jud = b["H"][-m:], b["J"][-m:]
+    for A in b["A"]:
         out.append(hinf_norm(A, b["F"], b["Cs"]))
         # Augment with the u_d history: b_k = [u_{d,k−1}; ...; u_{d,k−F}].
-        m, nx, F = model.K.shape[0], A.shape[0], len(taps)
-        Hud = np.hstack([model.structure.art.k_z(model.K), -np.eye(m), -np.hstack(
-            [model.structure.art.k_z(model.K), model.Kw @ s.plant.Cw])])
-        Jud = model.Kw
+        nx, F = A.shape[0], len(taps)
         Aa = np.zeros((nx + F * m, nx + F * m))
         Aa[:nx, :nx] = A
         Aa[nx:nx + m, :nx] = Hud
