@@ -1,0 +1,18 @@
+"""MuJoCo test-bed of the Quanser 3-DOF Hover (paper, Section 7).
+
+The package is light to import: MuJoCo is imported only by the modules that need it
+(:mod:`testbed.model`, :mod:`testbed.plant`, :mod:`testbed.render`).
+
+Modules
+-------
+schema       the ``[testbed]`` scenario section and the built-in experiments
+model        finding, editing and loading the MJCF of ``models/``
+plant        the plant as the hardware presents it (mixer, motors, encoders, local loops)
+identify     least-squares identification of the roll model
+experiments  variants of a scenario and their runs through ``etpc``'s closed loop
+metrics      roll-tracking figures (settling time, overshoot, IAE, ...)
+render       offscreen rendering (EGL, OSMesa fallback), video and snapshots
+cli          ``etpc testbed``
+"""
+
+__all__ = []

@@ -1,0 +1,106 @@
+"""Finding, editing and compiling the MJCF of the 3-DOF Hover (``models/``).
+
+The scenario's ``[testbed]`` section sets the parameters nobody publishes (damping, dry
+friction, motor time constant, centre-of-mass offset), the physics timestep and which of
+pitch/yaw are locked; they are applied to the MJCF with ``mujoco.MjSpec`` before compiling,
+so the file on disk stays the documented default.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["TestbedError", "MODELS_DIR", "model_path", "steps_per_sample", "compile_model"]
+
+# testbed/models is a link to the top-level models/ folder, so the MJCF is found the same way
+# from a clone, an editable install and a wheel (setuptools copies through the link).
+MODELS_DIR = Path(__file__).parent / "models"
+
+
+class TestbedError(ValueError):
+    """A test-bed setting or model that cannot be used; the message names it."""
+
+
+def model_path(tb):
+    """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene)."""
+    return Path(tb["model"]) if tb["model"] else MODELS_DIR / "scene.xml"
+
+
+def steps_per_sample(timestep, Ts):
+    """Physics steps per sample; refuses a timestep that does not divide ``Ts``.
+
+    Parameters
+    ----------
+    timestep : float
+        MuJoCo timestep, s.
+    Ts : float
+        Sampling period of the controller, s.
+
+    Returns
+    -------
+    int
+        ``Ts / timestep``, a whole number >= 1.
+
+    Examples
+    --------
+    >>> steps_per_sample(0.001, 0.01)
+    10
+    """
+    n = round(Ts / timestep)
+    if n < 1 or abs(n * timestep - Ts) > 1e-9 * Ts:
+        raise TestbedError(
+            f"testbed.physics_timestep: {timestep:g} s does not divide plant.Ts = {Ts:g} s; "
+            f"the commanded voltages are held over whole physics steps (ZOH), so MuJoCo "
+            f"cannot hold this rate (use e.g. {Ts / max(1, round(Ts / timestep)):g} s)")
+    return n
+
+
+def compile_model(tb, Ts):
+    """Load the MJCF named by ``tb``, apply its parameters and compile it.
+
+    Parameters
+    ----------
+    tb : dict
+        The validated ``[testbed]`` section of a scenario.
+    Ts : float
+        Sampling period (the timestep must divide it).
+
+    Returns
+    -------
+    mujoco.MjModel
+
+    Raises
+    ------
+    TestbedError
+        The file cannot be read or compiled (message: the file and MuJoCo's error), a joint
+        or actuator the test-bed needs is missing, or the timestep does not divide ``Ts``.
+    """
+    import mujoco
+    steps_per_sample(tb["physics_timestep"], Ts)
+    path = model_path(tb)
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        raise TestbedError(f"testbed.model: {path}: MuJoCo could not load it: "
+                           f"{' '.join(str(exc).split())}") from None
+    spec.option.timestep = tb["physics_timestep"]
+    joints = {name: spec.joint(name) for name in ("yaw", "pitch", "roll")}
+    actuators = [spec.actuator(name) for name in ("front", "back", "left", "right")]
+    frame = spec.body("frame")
+    if None in (*joints.values(), *actuators, frame):
+        raise TestbedError(f"testbed.model: {path}: needs joints yaw, pitch, roll, a body "
+                           f"'frame' and actuators front, back, left, right")
+    for joint in joints.values():
+        joint.damping = [tb["damping"], 0.0, 0.0]  # MuJoCo 4: polynomial coefficients
+        joint.frictionloss = tb["friction"]
+    for act in actuators:
+        act.dynprm[0] = tb["motor_time_constant"]
+    frame.ipos = [0.0, 0.0, -tb["com_offset"]]
+    for axis in ("pitch", "yaw"):
+        if tb[f"{axis}_mode"] == "locked":
+            spec.delete(joints[axis])
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise TestbedError(f"testbed.model: {path}: MuJoCo could not compile it: "
+                           f"{' '.join(str(exc).split())}") from None

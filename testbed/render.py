@@ -1,0 +1,259 @@
+"""Offscreen rendering of the test-bed: OpenGL context, frames, video and snapshots.
+
+No display and no GPU are needed: the context is EGL (Mesa's software renderer when there is
+no GPU) and falls back to OSMesa; ``MUJOCO_GL=egl`` or ``osmesa`` forces one. When neither
+works the error names the missing library and the Debian/Ubuntu package that provides it.
+Shadows and reflections are off: on a CPU they cost more than the rest of the frame.
+
+Frames go to ffmpeg (the binary shipped in the ``imageio-ffmpeg`` wheel) as they are rendered,
+never all in memory; files are written under a temporary name and renamed when complete, so an
+interrupted run leaves a playable video of what was rendered.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .model import TestbedError
+
+__all__ = ["gl_backend", "OffscreenRenderer", "VideoRecorder", "SnapshotRecorder",
+           "frame_writer", "BACKEND_LIBRARIES"]
+
+# backend -> (library it loads, package that provides it)
+BACKEND_LIBRARIES = {"egl": ("libEGL.so.1 (with Mesa's libEGL_mesa.so.0)",
+                             "libegl1 and libegl-mesa0 (apt)"),
+                     "osmesa": ("libOSMesa.so", "libosmesa6 (apt)")}
+
+_PROBE = ("from mujoco.{0} import GLContext; c = GLContext(16, 16); c.make_current(); "
+          "import mujoco, numpy; m = mujoco.MjModel.from_xml_string('<mujoco/>'); "
+          "mujoco.MjrContext(m, 100); c.free()")
+
+
+def _works_in_subprocess(backend):
+    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+    try:
+        proc = subprocess.run([sys.executable, "-c", _PROBE.format(backend)], env=env,
+                              capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return str(exc)
+    return None if proc.returncode == 0 else (proc.stderr.strip().splitlines() or ["?"])[-1]
+
+
+def gl_backend():
+    """Choose the OpenGL backend for this process: ``"egl"`` or ``"osmesa"``.
+
+    ``MUJOCO_GL`` = egl/osmesa is taken as given. Otherwise EGL is tried first (in a
+    subprocess, because PyOpenGL binds one platform per process) and OSMesa after it. The
+    choice is exported as ``MUJOCO_GL``/``PYOPENGL_PLATFORM`` for this process.
+
+    Raises
+    ------
+    TestbedError
+        Neither backend works; the message names the libraries and packages to install.
+    """
+    chosen = os.environ.get("PYOPENGL_PLATFORM") if "OpenGL" in sys.modules else None
+    forced = os.environ.get("MUJOCO_GL", "").lower()
+    if chosen:
+        candidates = [chosen.lower()]
+    elif forced in BACKEND_LIBRARIES:
+        candidates = [forced]
+    else:
+        candidates = ["egl", "osmesa"]
+    errors = []
+    for backend in candidates:
+        err = None if chosen or len(candidates) == 1 else _works_in_subprocess(backend)
+        if err is None:
+            os.environ["MUJOCO_GL"] = os.environ["PYOPENGL_PLATFORM"] = backend
+            return backend
+        errors.append(_missing(backend, err))
+    raise TestbedError("offscreen rendering unavailable: " + "; ".join(errors))
+
+
+def _missing(backend, err):
+    lib, pkg = BACKEND_LIBRARIES.get(backend, (backend, "?"))
+    return f"{backend} failed ({err}): needs {lib}, provided by {pkg}"
+
+
+def _context(backend, width, height):
+    try:
+        module = importlib.import_module(f"mujoco.{backend}")
+        ctx = module.GLContext(width, height)
+        ctx.make_current()
+    except Exception as exc:  # noqa: BLE001 - any failure here means "this backend is missing"
+        raise TestbedError("offscreen rendering unavailable: "
+                           + _missing(backend, f"{type(exc).__name__}: {exc}")) from None
+    return ctx
+
+
+class OffscreenRenderer:
+    """RGB frames of a model's fixed camera, with a two-line text overlay.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    width, height : int
+        Frame size, px.
+    camera : str
+        Name of a camera of the model (``models/scene.xml`` has ``front``).
+
+    Examples
+    --------
+    >>> # doctest: +SKIP
+    >>> r = OffscreenRenderer(plant.model, 640, 480)
+    >>> frame = r.render(plant.data, "t = 0.00 s", "proposed")
+    """
+
+    def __init__(self, model, width, height, camera="front"):
+        import mujoco
+        self._mj = mujoco
+        self.model = model
+        self.width, self.height = int(width), int(height)
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        self.backend = gl_backend()
+        self._gl = _context(self.backend, self.width, self.height)
+        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._scene = mujoco.MjvScene(model, maxgeom=200)
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                     mujoco.mjtRndFlag.mjRND_SKYBOX):
+            self._scene.flags[flag] = 0
+        self._opt = mujoco.MjvOption()
+        self._pert = mujoco.MjvPerturb()
+        self._cam = mujoco.MjvCamera()
+        cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if cam_id < 0:
+            raise TestbedError(f"testbed.model: no camera named {camera!r} to render from")
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = cam_id
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._rgb = np.zeros((self.height, self.width, 3), dtype=np.uint8)
+
+    def render(self, data, top_left="", top_right=""):
+        """One frame of ``data`` (kinematics refreshed here, the state is untouched)."""
+        mj = self._mj
+        # positions only: mj_forward would also refresh the solver's warm start and could
+        # change the run by round-off; recording must never change results
+        mj.mj_kinematics(self.model, data)
+        mj.mj_camlight(self.model, data)
+        self._gl.make_current()
+        mj.mjv_updateScene(self.model, data, self._opt, self._pert, self._cam,
+                           mj.mjtCatBit.mjCAT_ALL, self._scene)
+        mj.mjr_render(self._rect, self._scene, self._ctx)
+        if top_left or top_right:
+            mj.mjr_overlay(mj.mjtFont.mjFONT_NORMAL, mj.mjtGridPos.mjGRID_TOPLEFT, self._rect,
+                           top_left, top_right, self._ctx)
+        mj.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
+        return self._rgb[::-1]
+
+    def close(self):
+        if self._ctx is not None:
+            self._ctx.free()
+            self._gl.free()
+            self._ctx = None
+
+
+def frame_writer(path, width, height, fps=30.0, still=False):
+    """A started imageio-ffmpeg writer: ``send(frame.tobytes())``, then ``close()``.
+
+    ``still``: a single PNG image instead of an H.264 video.
+    """
+    import imageio_ffmpeg
+    if still:
+        kwargs = dict(fps=1, codec="png", pix_fmt_out="rgb24",
+                      output_params=["-frames:v", "1", "-update", "1"])
+    else:
+        kwargs = dict(fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=7)
+    writer = imageio_ffmpeg.write_frames(str(path), (width, height), macro_block_size=1,
+                                         ffmpeg_log_level="error", **kwargs)
+    writer.send(None)
+    return writer
+
+
+def _temporary(path):
+    path = Path(path)
+    return path.with_name(f"{path.stem}.part{path.suffix}")
+
+
+class _Recorder:
+    """Shared part of the closed-loop observers below (``on_sample``, ``on_close``)."""
+
+    def __init__(self, plant, path, tb, label):
+        self.plant = plant
+        self.path = Path(path)
+        self.tmp = _temporary(path)
+        self.label = label
+        self.ghost = tb["ghost"]
+        self.renderer = OffscreenRenderer(plant.model, tb["video_width"], tb["video_height"])
+        self._mocap = int(plant.model.body("setpoint").mocapid[0]) if self.ghost else -1
+        self._parent = plant.model.body("pitch_link").id
+
+    def _frame(self, t, r, y_s):
+        mj = self.renderer._mj
+        data = self.plant.data
+        if self._mocap >= 0:
+            # ghost = the frame's parent orientation, turned to the set-point about -x
+            half = 0.5 * float(r)
+            mj.mju_mulQuat(data.mocap_quat[self._mocap], data.xquat[self._parent],
+                           np.array([math.cos(half), -math.sin(half), 0.0, 0.0]))
+        return self.renderer.render(
+            data, f"{self.label}\nt = {t:6.2f} s",
+            f"set-point {math.degrees(r):+.1f} deg\nroll {math.degrees(y_s):+.2f} deg")
+
+
+class VideoRecorder(_Recorder):
+    """Closed-loop observer that films a run at ``tb["video_fps"]`` into ``path`` (.mp4).
+
+    Frame n shows the first sample at or after n / fps, so a 20 s run at 30 fps has 600.
+    """
+
+    def __init__(self, plant, path, tb, label, Ts):
+        super().__init__(plant, path, tb, label)
+        self.Ts, self.fps = Ts, tb["video_fps"]
+        self.frames = 0
+        self.writer = frame_writer(self.tmp, self.renderer.width, self.renderer.height,
+                                   self.fps)
+
+    def on_sample(self, k, log):
+        t = k * self.Ts
+        if t + 1e-9 < self.frames / self.fps:
+            return
+        self.writer.send(self._frame(t, log["r"][k, 0], log["y_s"][k, 0]).tobytes())
+        self.frames += 1
+
+    def on_close(self, result):
+        self.writer.close()
+        self.renderer.close()
+        os.replace(self.tmp, self.path)
+
+
+class SnapshotRecorder(_Recorder):
+    """Closed-loop observer that writes the state at the end of a run as a PNG into ``path``."""
+
+    def __init__(self, plant, path, tb, label, Ts):
+        super().__init__(plant, path, tb, label)
+        self.Ts = Ts
+
+    def on_sample(self, k, log):
+        """Nothing to do until the run ends."""
+
+    def on_close(self, result):
+        try:
+            log = result.log
+            if len(log["k"]):
+                frame = self._frame(len(log["k"]) * self.Ts, log["r"][-1, 0],
+                                    self.plant.output()[1][0])
+                writer = frame_writer(self.tmp, self.renderer.width, self.renderer.height,
+                                      still=True)
+                writer.send(frame.tobytes())
+                writer.close()
+                os.replace(self.tmp, self.path)
+        finally:
+            self.renderer.close()
