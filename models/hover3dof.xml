@@ -37,17 +37,13 @@
       <default class="propeller">
         <geom type="cylinder" size="0.1 0.002" material="propeller"/>  <!-- 8 in propeller -->
       </default>
-      <default class="shield">
-        <geom type="cylinder" size="0.11 0.012" material="shield"/>
-      </default>
     </default>
   </default>
 
   <asset>
     <material name="aluminium" rgba="0.75 0.75 0.78 1"/>
     <material name="motor" rgba="0.15 0.15 0.15 1"/>
-    <material name="propeller" rgba="0.1 0.1 0.1 0.8"/>
-    <material name="shield" rgba="0.9 0.9 0.95 0.25"/>
+    <material name="propeller" rgba="0.1 0.1 0.1 1"/>
     <material name="front" rgba="0.85 0.2 0.15 1"/>
     <material name="base" rgba="0.2 0.25 0.3 1"/>
   </asset>
@@ -80,10 +76,6 @@
             <geom name="prop_back" class="propeller" pos="-0.197 0 0.05"/>
             <geom name="prop_left" class="propeller" pos="0 0.197 0.05"/>
             <geom name="prop_right" class="propeller" pos="0 -0.197 0.05"/>
-            <geom name="shield_front" class="shield" pos="0.197 0 0.05"/>
-            <geom name="shield_back" class="shield" pos="-0.197 0 0.05"/>
-            <geom name="shield_left" class="shield" pos="0 0.197 0.05"/>
-            <geom name="shield_right" class="shield" pos="0 -0.197 0.05"/>
             <!-- rotor axes at l = 0.197 m from the pivot (Quanser user manual) -->
             <site name="front" pos="0.197 0 0"/>
             <site name="back" pos="-0.197 0 0"/>

@@ -2,7 +2,8 @@
   Scene for the 3-DOF Hover: floor, light, a fixed camera framing the hover, and the set-point
   ghost (a translucent frame the test-bed turns to the reference roll; mocap, so it adds no
   degree of freedom and no force). Quality settings are chosen for software rendering: no
-  shadows, no reflections (testbed/render.py also turns them off).
+  shadows, no reflections (testbed/render.py also turns them off), no multisampling, coarse
+  tessellation, opaque parts (only the ghost is translucent).
 -->
 <mujoco model="hover3dof scene">
   <include file="hover3dof.xml"/>
@@ -13,7 +14,7 @@
     <headlight diffuse="0.6 0.6 0.6" ambient="0.35 0.35 0.35" specular="0 0 0"/>
     <rgba haze="0.15 0.25 0.35 1"/>
     <global azimuth="150" elevation="-20" offwidth="1280" offheight="960"/>
-    <quality shadowsize="0"/>
+    <quality shadowsize="0" offsamples="0" numslices="12" numstacks="6"/>  <!-- CPU-friendly -->
   </visual>
 
   <asset>
@@ -26,7 +27,9 @@
 
   <worldbody>
     <light pos="0 0 2.5" dir="0 0 -1" directional="true" castshadow="false"/>
-    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="0"
+    <!-- finite, with a coarse render grid (size[2]): an infinite plane costs most of a
+         software-rendered frame -->
+    <geom name="floor" size="1.5 1.5 0.25" type="plane" material="groundplane" contype="0"
       conaffinity="0"/>
     <!-- looks at the pivot from the front-left, so roll is seen edge-on -->
     <camera name="front" pos="1.1 0.45 0.75" mode="targetbody" target="yaw_link" fovy="45"/>

@@ -17,7 +17,7 @@ import copy
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import ScenarioError, validate
 
-__all__ = ["variants", "run_labels", "make_plant", "run_testbed"]
+__all__ = ["variants", "run_labels", "check_runs", "make_plant", "run_testbed"]
 
 
 def _merged(base, override):
@@ -70,6 +70,27 @@ def run_labels(scn):
     return out
 
 
+def check_runs(scn):
+    """Build every run's controller and compile every run's model before any run starts.
+
+    Returns
+    -------
+    list
+        :func:`run_labels` of the scenario.
+
+    Raises
+    ------
+    ValueError
+        The first setting that cannot be used (ScenarioError, TestbedError, ModelError).
+    """
+    from .model import compile_model
+    runs = run_labels(scn)
+    for _, vscn, kind in runs:
+        build_run(vscn, kind)
+        compile_model(vscn["testbed"], vscn["plant"]["Ts"])
+    return runs
+
+
 def make_plant(scn):
     """The MuJoCo Hover of a scenario (``plant.x0``, if given, is (roll, roll rate))."""
     from .plant import HoverPlant
@@ -84,7 +105,8 @@ def run_testbed(scn, observers_for=None, plant_factory=make_plant, on_result=Non
     scn : dict
         Validated scenario.
     observers_for : callable, optional
-        ``observers_for(label, plant) -> sequence`` of closed-loop observers for one run.
+        ``observers_for(scenario, label, plant) -> sequence`` of closed-loop observers of one
+        run (scenario: the variant's).
     plant_factory : callable
         ``plant_factory(scenario) -> plant_sim``; default the MuJoCo Hover (the wiring test
         passes the linear plant).
@@ -96,13 +118,11 @@ def run_testbed(scn, observers_for=None, plant_factory=make_plant, on_result=Non
     dict
         ``{label: SimResult}`` in run order.
     """
-    runs = run_labels(scn)
-    for _, vscn, kind in runs:           # a half-valid scenario never starts
-        build_run(vscn, kind)
+    runs = check_runs(scn)               # a half-valid scenario never starts
     results = {}
     for label, vscn, kind in runs:
         plant = plant_factory(vscn)
-        observers = observers_for(label, plant) if observers_for else ()
+        observers = observers_for(vscn, label, plant) if observers_for else ()
         results[label] = simulate_scenario(vscn, kind, observers, plant_sim=plant)
         if on_result is not None:
             on_result(label, results[label])

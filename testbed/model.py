@@ -20,6 +20,8 @@ MODELS_DIR = Path(__file__).parent / "models"
 class TestbedError(ValueError):
     """A test-bed setting or model that cannot be used; the message names it."""
 
+    __test__ = False  # for pytest: the name starts with "Test" but this is not a test class
+
 
 def model_path(tb):
     """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene)."""

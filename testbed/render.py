@@ -46,31 +46,40 @@ def _works_in_subprocess(backend):
     return None if proc.returncode == 0 else (proc.stderr.strip().splitlines() or ["?"])[-1]
 
 
-def gl_backend():
-    """Choose the OpenGL backend for this process: ``"egl"`` or ``"osmesa"``.
+_CHOSEN = []
 
-    ``MUJOCO_GL`` = egl/osmesa is taken as given. Otherwise EGL is tried first (in a
-    subprocess, because PyOpenGL binds one platform per process) and OSMesa after it. The
-    choice is exported as ``MUJOCO_GL``/``PYOPENGL_PLATFORM`` for this process.
+
+def gl_backend():
+    """Choose the OpenGL backend of this process: ``"egl"`` or ``"osmesa"``.
+
+    PyOpenGL binds one platform per process, so the choice is made before it is imported:
+    EGL is tried first and OSMesa after it, each in a short subprocess; ``MUJOCO_GL=osmesa``
+    asks for OSMesa only. Once PyOpenGL is imported (e.g. ``import mujoco`` with
+    ``MUJOCO_GL=egl``) its platform is the only candidate. The choice is exported as
+    ``MUJOCO_GL``/``PYOPENGL_PLATFORM``; call this before importing mujoco to get the fallback.
 
     Raises
     ------
     TestbedError
-        Neither backend works; the message names the libraries and packages to install.
+        No backend works; the message names the libraries and packages to install.
     """
-    chosen = os.environ.get("PYOPENGL_PLATFORM") if "OpenGL" in sys.modules else None
+    if _CHOSEN:
+        return _CHOSEN[0]
+    bound = os.environ.get("PYOPENGL_PLATFORM", "").lower() if "OpenGL" in sys.modules else None
+    if bound is not None:
+        if bound not in BACKEND_LIBRARIES:
+            raise TestbedError(f"offscreen rendering unavailable: OpenGL is already bound to "
+                               f"{bound or 'the default (GLX)'} platform; run with "
+                               f"MUJOCO_GL=egl or MUJOCO_GL=osmesa")
+        _CHOSEN.append(bound)
+        return bound
     forced = os.environ.get("MUJOCO_GL", "").lower()
-    if chosen:
-        candidates = [chosen.lower()]
-    elif forced in BACKEND_LIBRARIES:
-        candidates = [forced]
-    else:
-        candidates = ["egl", "osmesa"]
     errors = []
-    for backend in candidates:
-        err = None if chosen or len(candidates) == 1 else _works_in_subprocess(backend)
+    for backend in (["osmesa"] if forced == "osmesa" else ["egl", "osmesa"]):
+        err = _works_in_subprocess(backend)
         if err is None:
             os.environ["MUJOCO_GL"] = os.environ["PYOPENGL_PLATFORM"] = backend
+            _CHOSEN.append(backend)
             return backend
         errors.append(_missing(backend, err))
     raise TestbedError("offscreen rendering unavailable: " + "; ".join(errors))
@@ -170,7 +179,9 @@ def frame_writer(path, width, height, fps=30.0, still=False):
         kwargs = dict(fps=1, codec="png", pix_fmt_out="rgb24",
                       output_params=["-frames:v", "1", "-update", "1"])
     else:
-        kwargs = dict(fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=7)
+        # veryfast: the encoder runs beside a software renderer on the same cores
+        kwargs = dict(fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=7,
+                      output_params=["-preset", "veryfast"])
     writer = imageio_ffmpeg.write_frames(str(path), (width, height), macro_block_size=1,
                                          ffmpeg_log_level="error", **kwargs)
     writer.send(None)

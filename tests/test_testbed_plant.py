@@ -1,0 +1,118 @@
+"""The MuJoCo plant adapter: motors, encoders, mixer, modes, and the safety stops."""
+
+import math
+
+import numpy as np
+import pytest
+
+from etpc.scenario import load_scenario, ScenarioError
+from testbed.model import TestbedError, compile_model, steps_per_sample
+from testbed.plant import HoverPlant, Mixer, motor_voltage, quantize
+
+
+def _tb(*overrides):
+    return load_scenario("experiment1", list(overrides))["testbed"]
+
+
+def test_motor_dead_zone_and_saturation():
+    assert [motor_voltage(v, 0.5, 10.0) for v in (-12, -10, -0.6, -0.5, -0.2, 0, 0.49, 0.5, 3, 11)] \
+        == [-10, -10, -0.6, -0.5, 0, 0, 0, 0.5, 3, 10]
+
+
+def test_encoder_quantization():
+    q = 2 * math.pi / 8192
+    angles = np.linspace(-0.3, 0.3, 1001)
+    y = np.array([quantize(a, 8192) for a in angles])
+    assert np.max(np.abs(y - angles)) <= q / 2 + 1e-15
+    assert np.allclose(np.round(y / q), y / q)
+
+
+def test_mixer_differentials():
+    v_f, v_b, v_l, v_r = Mixer(0.3, 2.0).voltages(1.5, 0.4, -0.8)
+    assert v_r - v_l == pytest.approx(0.3 * 1.5)
+    assert v_f - v_b == pytest.approx(0.4)
+    assert v_r + v_l - v_f - v_b == pytest.approx(-0.8)
+    assert (v_f + v_b + v_l + v_r) / 4 == pytest.approx(2.0)
+
+
+def test_roll_gain_from_the_model_and_mixer_scale():
+    plant = HoverPlant(_tb(), 0.01)
+    # K_f l / J_r with the manual's numbers; the model computes it from its own actuators
+    assert plant.roll_gain == pytest.approx(0.1188 * 0.197 / 0.0552, rel=1e-3)
+    assert plant.ks == pytest.approx(0.1)
+    unit = HoverPlant(_tb(("testbed.mixer_scale", "1")), 0.01)
+    assert unit.ks == pytest.approx(unit.roll_gain)
+
+
+def test_open_loop_roll_follows_ks():
+    """A constant differential gives θ = K_s u t²/2 while pitch and yaw stay held."""
+    plant = HoverPlant(_tb(("testbed.motor_time_constant", "0"), ("testbed.damping", "0")), 0.01)
+    for _ in range(100):
+        plant.advance(np.array([1.0]), np.array([0.0]))
+    assert plant.state[0] == pytest.approx(0.1 * 1.0 ** 2 / 2, rel=0.02)
+    yaw, pitch, roll = plant.telemetry()["joints"]
+    assert abs(yaw) < 1e-6 and abs(pitch) < 1e-6 and roll == plant.state[0]
+
+
+def test_disturbance_enters_like_the_command():
+    a = HoverPlant(_tb(), 0.01)
+    b = HoverPlant(_tb(), 0.01)
+    for _ in range(50):
+        a.advance(np.array([1.0]), np.array([-2.5]))
+        b.advance(np.array([-1.5]), np.array([0.0]))
+    assert np.array_equal(a.state, b.state)
+
+
+def test_telemetry_after_dead_zone_and_saturation():
+    plant = HoverPlant(_tb(("testbed.bias_voltage", "0")), 0.01)
+    plant.advance(np.array([100.0]), np.array([0.0]))
+    tel = plant.telemetry()
+    assert set(tel) == {"motors", "joints"} and len(tel["joints"]) == 3
+    f, b, l, r = tel["motors"]
+    assert (l, r) == (-10.0, 10.0)
+    plant.advance(np.array([1.0]), np.array([0.0]))     # 0.118 V per side: inside ±0.5 V
+    assert plant.telemetry()["motors"][2:] == [0.0, 0.0]
+
+
+def test_locked_modes_remove_the_joints():
+    both = HoverPlant(_tb(("testbed.pitch_mode", "locked"), ("testbed.yaw_mode", "locked")), 0.01)
+    assert both.model.nq == 1
+    assert both.telemetry()["joints"][:2] == [0.0, 0.0]
+    assert HoverPlant(_tb(("testbed.yaw_mode", "locked")), 0.01).model.nq == 2
+
+
+def test_physics_step_must_divide_ts():
+    assert steps_per_sample(0.0005, 0.01) == 20
+    with pytest.raises(TestbedError, match="physics_timestep: 0.0007 s does not divide"):
+        compile_model(_tb(("testbed.physics_timestep", "0.0007")), 0.01)
+
+
+def test_model_load_failure_names_file_and_mujoco_error(tmp_path):
+    bad = tmp_path / "broken.xml"
+    bad.write_text("<mujoco><worldbody><geom type='boxx'/></worldbody></mujoco>")
+    with pytest.raises(TestbedError, match=r"broken.xml: MuJoCo could not load it: .*boxx"):
+        compile_model(_tb(("testbed.model", f'"{bad}"')), 0.01)
+    other = tmp_path / "other.xml"
+    other.write_text("<mujoco><worldbody/></mujoco>")
+    with pytest.raises(TestbedError, match="needs joints yaw, pitch, roll"):
+        compile_model(_tb(("testbed.model", f'"{other}"')), 0.01)
+
+
+def test_nan_and_range_stop_with_reason():
+    plant = HoverPlant(_tb(), 0.01)
+    assert plant.check(1e3) is None
+    plant.data.qvel[0] = float("nan")
+    plant.advance(np.array([0.0]), np.array([0.0]))
+    assert "not finite" in plant.check(1e3)
+    tilted = HoverPlant(_tb(), 0.01, x0=[math.radians(37), 1.0])
+    tilted.advance(np.array([0.0]), np.array([0.0]))
+    assert "left the mechanical range ±37.5 deg" in tilted.check(1e3)
+    with pytest.raises(TestbedError, match="plant.x0"):
+        HoverPlant(_tb(), 0.01, x0=[0.0, 0.0, 0.0])
+
+
+def test_testbed_keys_are_checked():
+    with pytest.raises(ScenarioError, match="testbed.pitch_mode"):
+        _tb(("testbed.pitch_mode", "free"))
+    with pytest.raises(ScenarioError, match="unknown key 'testbed.mass'"):
+        _tb(("testbed.mass", "3"))
