@@ -18,8 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-from etpc.cli import (CliError, add_scenario_args, finish_runs, print_json, runs_json,
-                      scenario_from_args, write_log_csv)
+from etpc.cli import (CliError, add_scenario_args, finish_runs, print_json, scenario_from_args,
+                      write_log_csv)
 
 __all__ = ["register", "cmd_testbed", "IDENTIFY_SCENARIO"]
 
@@ -102,8 +102,8 @@ def cmd_testbed(args):
         Ts = scn["plant"]["Ts"]
         write_log_csv(out_dir / f"log-{_safe(label)}.csv", result.log, LOG_COLUMNS)
         saved[label] = dict(result.summary, tracking=tracking_metrics(result, Ts))
-        _write_json(out_dir / "summary.json", runs_json(scn, saved) if several else
-                    saved[label])
+        _write_json(out_dir / "summary.json", {"scenario": scn["name"], "runs": saved}
+                    if several else saved[label])
 
     observers_for = _observers(args, several) if (
         args.video or args.snapshot or getattr(args, "observers_for", None)) else None

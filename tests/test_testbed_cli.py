@@ -131,3 +131,27 @@ def test_missing_renderer_names_library_and_package(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "libOSMesa" in proc.stderr and "libosmesa6" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_interrupted_run_leaves_finished_outputs(tmp_path, capsys, monkeypatch):
+    """Ctrl-C in the second run: the first run's files are complete, the video is playable."""
+    from testbed.plant import HoverPlant
+    advance, calls = HoverPlant.advance, []
+
+    def interrupting(self, u, w):
+        calls.append(1)
+        if len(calls) == 300 + 150:             # 3 s runs: halfway through the second
+            raise KeyboardInterrupt
+        advance(self, u, w)
+
+    monkeypatch.setattr(HoverPlant, "advance", interrupting)
+    video = tmp_path / "v.mp4"
+    assert main(["testbed", "experiment1", "--set", "run.duration=3", "--video", str(video),
+                 "--out", str(tmp_path / "o")]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert list(summary["runs"]) == ["delayfree"]
+    assert (tmp_path / "o" / "log-delayfree.csv").exists()
+    assert len(_frames(tmp_path / "v-delayfree.mp4")[1]) == 90
+    assert 40 <= len(_frames(tmp_path / "v-nocomp.mp4")[1]) <= 50
+    assert not list(tmp_path.glob("*.part.*"))
