@@ -12,6 +12,7 @@ identify     least-squares identification of the roll model
 experiments  variants of a scenario and their runs through ``etpc``'s closed loop
 metrics      roll-tracking figures (settling time, overshoot, IAE, ...)
 render       offscreen rendering (EGL, OSMesa fallback), video and snapshots
+regression   golden roll-tracking figures of the experiments and their comparison
 cli          ``etpc testbed``
 """
 

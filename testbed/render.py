@@ -114,9 +114,13 @@ class OffscreenRenderer:
 
     Examples
     --------
-    >>> # doctest: +SKIP
-    >>> r = OffscreenRenderer(plant.model, 640, 480)
-    >>> frame = r.render(plant.data, "t = 0.00 s", "proposed")
+    >>> from etpc.scenario import load_scenario
+    >>> from testbed.experiments import make_plant
+    >>> plant = make_plant(load_scenario("experiment1"))
+    >>> r = OffscreenRenderer(plant.model, 64, 48)
+    >>> r.render(plant.data, "t = 0.00 s", "proposed").shape
+    (48, 64, 3)
+    >>> r.close()
     """
 
     def __init__(self, model, width, height, camera="front"):

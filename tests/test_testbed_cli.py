@@ -155,3 +155,15 @@ def test_interrupted_run_leaves_finished_outputs(tmp_path, capsys, monkeypatch):
     assert len(_frames(tmp_path / "v-delayfree.mp4")[1]) == 90
     assert 40 <= len(_frames(tmp_path / "v-nocomp.mp4")[1]) <= 50
     assert not list(tmp_path.glob("*.part.*"))
+
+
+def test_cli_and_schema_stay_light():
+    """Building the parser and loading a test-bed scenario import neither MuJoCo nor OpenGL."""
+    code = ("import sys; from etpc.cli import build_parser; build_parser(); "
+            "from etpc.scenario import load_scenario; load_scenario('experiment2'); "
+            "print(sorted(m for m in ('mujoco', 'OpenGL', 'imageio_ffmpeg', 'scipy') "
+            "if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"

@@ -98,7 +98,8 @@ def test_model_load_failure_names_file_and_mujoco_error(tmp_path):
         compile_model(_tb(("testbed.model", f'"{other}"')), 0.01)
 
 
-def test_nan_and_range_stop_with_reason():
+def test_nan_and_range_stop_with_reason(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)                  # MuJoCo logs its NaN warning to the cwd
     plant = HoverPlant(_tb(), 0.01)
     assert plant.check(1e3) is None
     plant.data.qvel[0] = float("nan")
