@@ -14,7 +14,7 @@ import time
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import load_scenario
 from etpc.simulate import LinearPlant
-from testbed.experiments import make_plant, run_testbed
+from testbed.experiments import make_plant, run_experiment
 
 
 def _best(func, repeats):
@@ -31,7 +31,7 @@ def measure(repeats=3):
     import mujoco
     scn = load_scenario("experiment1", [("controller.kind", "proposed")])
     duration = scn["run"]["duration"]
-    t_testbed = _best(lambda: run_testbed(scn), repeats)
+    t_testbed = _best(lambda: run_experiment(scn), repeats)
 
     def linear():
         parts = build_run(scn, "proposed")

@@ -13,6 +13,9 @@ experiments  variants of a scenario and their runs through ``etpc``'s closed loo
 metrics      roll-tracking figures (settling time, overshoot, IAE, ...)
 render       offscreen rendering (EGL, OSMesa fallback), video and snapshots
 regression   golden roll-tracking figures of the experiments and their comparison
+
+Recording, figures and progress (docs/recording.md): recording, figures, paper_figures,
+report_cli, run_options, progress, toml_dump.
 cli          ``etpc testbed``
 """
 

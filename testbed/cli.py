@@ -11,6 +11,7 @@ Light to import: MuJoCo is imported when the command runs.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -18,8 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-from etpc.cli import (CliError, add_scenario_args, finish_runs, print_json, scenario_from_args,
-                      write_log_csv)
+from etpc.cli import (CliError, add_run_args, add_scenario_args, finish_runs, print_json,
+                      scenario_from_args, suffixed_path, write_log_csv)
 
 __all__ = ["register", "cmd_testbed", "IDENTIFY_SCENARIO"]
 
@@ -33,7 +34,7 @@ def register(subparsers):
         description="Run SCENARIO on the MuJoCo 3-DOF Hover through the same links and "
         "controller as `etpc simulate`; `etpc testbed identify` fits its roll model.")
     add_scenario_args(p)
-    p.add_argument("--log", metavar="PATH.csv", help="write one row per sample")
+    add_run_args(p)                      # --log, and --mcap/--plot/--quiet when installed
     p.add_argument("--video", metavar="PATH.mp4", help="film the run (offscreen, EGL/OSMesa)")
     p.add_argument("--snapshot", metavar="PATH.png", help="write the last frame as a PNG")
     p.add_argument("--out", metavar="DIR",
@@ -46,10 +47,7 @@ def _safe(label):
 
 
 def _per_run(path, label, several):
-    if not several:
-        return path
-    path = Path(path)
-    return path.with_name(f"{path.stem}-{_safe(label)}{path.suffix}")
+    return suffixed_path(path, _safe(label)) if several else path
 
 
 def _write_json(path, obj):
@@ -58,21 +56,55 @@ def _write_json(path, obj):
     os.replace(tmp, path)
 
 
-def _observers(args, several):
-    """Video/snapshot recorders and the extension hook ``args.observers_for``."""
-    from .render import SnapshotRecorder, VideoRecorder
-    hook = getattr(args, "observers_for", None)
+class _Relabelled:
+    """A run-option observer (``--mcap``, ``--plot``) that sees a variant's run by its label.
 
-    def observers_for(scn, label, plant):
-        tb, Ts = scn["testbed"], scn["plant"]["Ts"]
+    The options of :mod:`testbed.run_options` key runs by ``result.kind``; a variant's run has
+    the controller kind there (``proposed`` for each of experiment 2's runs), so its results
+    reach them with ``kind`` replaced by the run's label.
+    """
+
+    def __init__(self, observer, label):
+        self.observer, self.label = observer, label
+
+    def on_start(self, **parts):
+        on_start = getattr(self.observer, "on_start", None)
+        if on_start is not None:
+            on_start(**parts)
+
+    def on_sample(self, k, log):
+        self.observer.on_sample(k, log)
+
+    def on_close(self, result):
+        self.observer.on_close(dataclasses.replace(result, kind=self.label))
+
+
+def _observers(args, scn, labels):
+    """``observers_for(run scenario, label, plant)``: video/snapshot, then the run options.
+
+    The run options (``args.observers_for(scn, kind, args)`` of :mod:`testbed.run_options`)
+    get one scenario for every run whose ``controller.kind`` lists the run labels, so that
+    ``--mcap`` writes one file per run and ``--plot`` draws them all; they come last (the
+    recorder must close last).
+    """
+    from .render import SnapshotRecorder, VideoRecorder
+    options = getattr(args, "observers_for", None)
+    several = len(labels) > 1
+    kinds = [label for label, _, _ in labels]
+    relabel = any(label != kind for label, _, kind in labels)
+    shared = dict(scn, controller=dict(scn["controller"], kind=kinds)) if relabel else scn
+
+    def observers_for(run_scn, label, plant):
+        tb, Ts = run_scn["testbed"], run_scn["plant"]["Ts"]
         out = []
         if args.video:
             out.append(VideoRecorder(plant, _per_run(args.video, label, several), tb, label, Ts))
         if args.snapshot:
             out.append(SnapshotRecorder(plant, _per_run(args.snapshot, label, several), tb,
                                         label, Ts))
-        if hook is not None:
-            out += list(hook(scn, label, args, plant))
+        if options is not None:
+            extra = options(shared, label, args)
+            out += [_Relabelled(obs, label) for obs in extra] if relabel else list(extra)
         return out
     return observers_for
 
@@ -80,7 +112,7 @@ def _observers(args, several):
 def cmd_testbed(args):
     if args.scenario == "identify":
         return _cmd_identify(args)
-    from .experiments import check_runs, run_testbed
+    from .experiments import check_runs, run_experiment
     from .metrics import tracking_metrics
     from etpc.simulate import LOG_COLUMNS
     scn = scenario_from_args(args)
@@ -105,10 +137,9 @@ def cmd_testbed(args):
         _write_json(out_dir / "summary.json", {"scenario": scn["name"], "runs": saved}
                     if several else saved[label])
 
-    observers_for = _observers(args, several) if (
-        args.video or args.snapshot or getattr(args, "observers_for", None)) else None
+    observers_for = _observers(args, scn, labels)
     try:
-        results = run_testbed(scn, observers_for, on_result=save)
+        results = run_experiment(scn, observers_for, on_result=save)
     except ValueError as exc:            # e.g. a renderer that cannot start
         raise CliError(str(exc)) from None
     finish_runs(args, scn, results)
@@ -117,8 +148,8 @@ def cmd_testbed(args):
 def _cmd_identify(args):
     from .identify import identify
     from .model import TestbedError
-    for name in ("log", "video", "snapshot", "out"):
-        if getattr(args, name):
+    for name in ("log", "video", "snapshot", "out", "mcap", "plot"):
+        if getattr(args, name, None):
             raise CliError(f"testbed identify: --{name} does not apply to identification")
     args.scenario = IDENTIFY_SCENARIO
     scn = scenario_from_args(args)

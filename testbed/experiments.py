@@ -17,7 +17,7 @@ import copy
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import ScenarioError, validate
 
-__all__ = ["variants", "run_labels", "check_runs", "make_plant", "run_testbed"]
+__all__ = ["variants", "run_labels", "check_runs", "make_plant", "run_experiment"]
 
 
 def _merged(base, override):
@@ -97,7 +97,7 @@ def make_plant(scn):
     return HoverPlant(scn["testbed"], scn["plant"]["Ts"], scn["plant"]["x0"])
 
 
-def run_testbed(scn, observers_for=None, plant_factory=make_plant, on_result=None):
+def run_experiment(scn, observers_for=None, plant_factory=make_plant, on_result=None):
     """Run every variant and kind of a scenario on the test-bed.
 
     Parameters

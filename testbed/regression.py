@@ -31,11 +31,11 @@ TOLERANCES = {
 def compute(name):
     """``{label: tracking metrics}`` of every run of built-in scenario ``name``."""
     from etpc.scenario import load_scenario
-    from .experiments import run_testbed
+    from .experiments import run_experiment
     from .metrics import tracking_metrics
     scn = load_scenario(name)
     return {label: tracking_metrics(res, scn["plant"]["Ts"])
-            for label, res in run_testbed(scn).items()}
+            for label, res in run_experiment(scn).items()}
 
 
 def _close(key, got, want, tol):

@@ -167,3 +167,18 @@ def test_cli_and_schema_stay_light():
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+def test_run_options_per_variant(tmp_path, capsys):
+    """--mcap writes one file per variant with the test-bed topics; --plot draws every run."""
+    from testbed.recording import read_recording
+    mcap, plot = tmp_path / "r.mcap", tmp_path / "p.png"
+    out = _json(capsys, "testbed", "experiment2", "--set", "run.duration=1", "--mcap", str(mcap),
+                "--plot", str(plot), "--quiet", "--json", "--out", str(tmp_path / "o"))
+    for label, summary in out["runs"].items():
+        rec = read_recording(tmp_path / f"r-{label}.mcap")
+        motors = rec.messages["/testbed/motors"]
+        assert len(motors) == 100 and len(motors[0]["voltages"]) == 4
+        assert len(rec.messages["/testbed/joints"][0]["positions"]) == 3
+        assert rec.summary["ca_transmissions"] == summary["ca_transmissions"]
+    assert plot.read_bytes()[:4] == b"\x89PNG"

@@ -13,7 +13,7 @@ import pytest
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import load_scenario
 from etpc.simulate import LinearPlant
-from testbed.experiments import run_testbed
+from testbed.experiments import run_experiment
 from testbed.metrics import tracking_metrics
 from testbed.regression import TOLERANCES, compare
 
@@ -25,7 +25,7 @@ def runs():
     out = {}
     for name in ("experiment1", "experiment2"):
         scn = load_scenario(name)
-        out[name] = {label: res for label, res in run_testbed(scn).items()}
+        out[name] = {label: res for label, res in run_experiment(scn).items()}
     return out
 
 
@@ -86,7 +86,7 @@ def test_wiring_linear_plant_reproduces_simulate(name):
         parts = build_run(vscn, vscn["controller"]["kind"][0])
         return LinearPlant(parts.plant, parts.x0)
 
-    ours = run_testbed(scn, plant_factory=linear)
+    ours = run_experiment(scn, plant_factory=linear)
     from testbed.experiments import run_labels
     for label, vscn, kind in run_labels(scn):
         ref = simulate_scenario(vscn, kind)
