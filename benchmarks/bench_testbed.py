@@ -9,7 +9,7 @@ Run: ``python benchmarks/bench_testbed.py``.
 
 from __future__ import annotations
 
-import time
+import timeit
 
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import load_scenario
@@ -18,12 +18,7 @@ from testbed.experiments import make_plant, run_experiment
 
 
 def _best(func, repeats):
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        best = min(best, time.perf_counter() - start)
-    return best
+    return min(timeit.repeat(func, repeat=repeats, number=1))
 
 
 def measure(repeats=3):

@@ -31,8 +31,8 @@
          software-rendered frame -->
     <geom name="floor" size="1.5 1.5 0.25" type="plane" material="groundplane" contype="0"
       conaffinity="0"/>
-    <!-- looks at the pivot from the front-left, so roll is seen edge-on -->
-    <camera name="front" pos="1.1 0.45 0.75" mode="targetbody" target="yaw_link" fovy="45"/>
+    <!-- looks at the pivot from just left of the front: roll turns the frame in the image plane -->
+    <camera name="front" pos="1.15 0.2 0.62" mode="targetbody" target="yaw_link" fovy="45"/>
     <body name="setpoint" mocap="true" pos="0 0 0.4">  <!-- at the pivot (hover3dof.xml) -->
       <geom name="ghost_arm" type="box" size="0.01 0.2 0.004" material="ghost" contype="0"
         conaffinity="0" group="1"/>

@@ -116,6 +116,11 @@ def cmd_testbed(args):
     from .metrics import tracking_metrics
     from etpc.simulate import LOG_COLUMNS
     scn = scenario_from_args(args)
+    for option, path, suffix in (("--video", args.video, ".mp4"), ("--snapshot", args.snapshot,
+                                                                   ".png")):
+        if path and (Path(path).suffix.lower() != suffix or not Path(path).parent.is_dir()):
+            raise CliError(f"{option}: expected a {suffix} file in an existing folder, "
+                           f"got {path!r}")
     try:
         if args.video or args.snapshot:
             from .render import gl_backend

@@ -60,6 +60,8 @@ def test_variants_with_several_kinds_are_labelled(tmp_path, capsys):
      "testbed.variants[0] (a): trigger.sigma_u"),
     (["--set", "testbed.variants=[{label='a'}, {label='a'}]"], "testbed.variants"),
     (["--set", "testbed.yaw_mode=loose"], "testbed.yaw_mode"),
+    (["--video", "/no/such/folder/v.mp4"], "--video: expected a .mp4 file in an existing folder"),
+    (["--snapshot", "frame.jpg"], "--snapshot: expected a .png file"),
 ])
 def test_bad_input_one_line_status_2(tmp_path, capsys, args, message):
     assert main(["testbed", "experiment1", "--out", str(tmp_path / "o"), *args]) == 2
