@@ -4,8 +4,8 @@
 (``output()``, ``advance(u, w)``, ``state``, ``check(bound)``), so ``etpc``'s closed loop
 drives it unchanged. One sample of length T_s:
 
-1. ``output()`` reads the encoders: y = roll quantized to ``encoder_counts`` per revolution;
-   y_s = the true roll (the controlled output of (36));
+1. ``output()`` reads the encoders (``encoders()``: three counts, ``encoder_counts`` per
+   revolution): y = the roll count in rad; y_s = the true roll (the controlled output of (36));
 2. ``advance(u, w)`` forms the roll command u + w (the load disturbance (40) enters in software
    at the input, F = B in (36)), runs the pitch/yaw local loops on their encoder readings,
    mixes the commands into four voltages around the bias, applies each motor's dead zone and
@@ -23,7 +23,7 @@ import numpy as np
 
 from .model import TestbedError, compile_model, steps_per_sample
 
-__all__ = ["motor_voltage", "quantize", "Mixer", "axis_gains", "HoverPlant", "MOTORS", "JOINTS"]
+__all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant", "MOTORS", "JOINTS"]
 
 MOTORS = ("front", "back", "left", "right")
 JOINTS = ("yaw", "pitch", "roll")
@@ -53,16 +53,26 @@ def motor_voltage(v, dead_zone, saturation):
     return saturation if v > saturation else (-saturation if v < -saturation else v)
 
 
-def quantize(angle, counts):
-    """An angle as an encoder with ``counts`` per revolution reports it (nearest count).
+def encoder_count(angle, counts):
+    """The count an encoder with ``counts`` per revolution reports for ``angle`` (nearest).
 
     Examples
     --------
-    >>> round(quantize(0.001, 8192) / (2 * math.pi / 8192))
-    1
+    >>> encoder_count(0.001, 8192), encoder_count(-0.001, 8192)
+    (1, -1)
     """
-    q = 2.0 * math.pi / counts
-    return math.floor(angle / q + 0.5) * q
+    return math.floor(angle * counts / (2.0 * math.pi) + 0.5)
+
+
+def quantize(angle, counts):
+    """An angle as the encoder reports it: :func:`encoder_count` back in rad.
+
+    Examples
+    --------
+    >>> round(quantize(0.001, 8192), 6)
+    0.000767
+    """
+    return encoder_count(angle, counts) * (2.0 * math.pi / counts)
 
 
 class Mixer:
@@ -240,6 +250,12 @@ class HoverPlant:
         if max(abs(roll), abs(rate)) > bound:
             return f"plant state left the divergence bound {bound:g}"
         return None
+
+    def encoders(self):
+        """The three encoder counts (yaw, pitch, roll) as the hardware reports them (0 if locked)."""
+        qpos = self.data.qpos
+        return [encoder_count(qpos[self._qadr[j]], self.counts) if j in self._qadr else 0
+                for j in JOINTS]
 
     def telemetry(self):
         """What the hardware would show at this instant.

@@ -52,6 +52,8 @@ def test_open_loop_roll_follows_ks():
     assert plant.state[0] == pytest.approx(0.1 * 1.0 ** 2 / 2, rel=0.02)
     yaw, pitch, roll = plant.telemetry()["joints"]
     assert abs(yaw) < 1e-6 and abs(pitch) < 1e-6 and roll == plant.state[0]
+    assert plant.encoders() == [0, 0, round(roll * 8192 / (2 * math.pi))]
+    assert plant.output()[0][0] == plant.encoders()[2] * 2 * math.pi / 8192
 
 
 def test_disturbance_enters_like_the_command():
