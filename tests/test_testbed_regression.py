@@ -93,3 +93,12 @@ def test_wiring_linear_plant_reproduces_simulate(name):
         assert ours[label].summary == ref.summary
         for key, val in ref.log.items():
             assert np.array_equal(ours[label].log[key], val), (label, key)
+
+
+def test_a_variant_is_the_scenario_with_its_overrides():
+    from testbed.experiments import variants
+    label, scn = variants(load_scenario("experiment2"))[2]
+    assert label == "su=0.1,sy=1e-4"
+    assert scn == load_scenario("experiment2", [("trigger.sigma_u", "0.1"),
+                                                ("trigger.sigma_y", "1e-4"),
+                                                ("testbed.variants", "[]")])
