@@ -197,13 +197,15 @@ class HoverPlant:
         # critically damped PD on the encoder angle: kp = ω²/b, kd = 2ω/b
         self._hold = {axis: (w * w / gains[axis], 2 * w / gains[axis])
                       for axis in ("pitch", "yaw") if axis in self._qadr}
-        self._act = {axis: i for i, axis in enumerate(MOTORS)}
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(-1)
             if x0.size != 2:
                 raise TestbedError(f"plant.x0: the test-bed takes (roll, roll rate), "
                                    f"got {x0.size} entries")
             self.data.qpos[self._roll_q], self.data.qvel[self._roll_v] = x0
+        # live counters MuJoCo increments when it finds NaN/inf in any joint (checked each step)
+        self._bad = {name: self.data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{name}"))]
+                     for name in ("QPOS", "QVEL", "QACC")}
         mujoco.mj_forward(self.model, self.data)
         self._last_enc = {axis: self._encoder(axis) for axis in self._hold}
         self._applied = [motor_voltage(v, self.dead_zone, self.saturation)
@@ -238,12 +240,12 @@ class HoverPlant:
 
     def check(self, bound):
         """None while the physics is finite and roll inside its range; else the reason."""
-        # With auto-reset off, MuJoCo's NaN/inf warnings leave the bad state in place, and a
-        # huge finite value fails the bound below, so the state itself is all there is to test.
         d = self.data
         roll, rate = d.qpos[self._roll_q], d.qvel[self._roll_v]
-        if not (math.isfinite(roll) and math.isfinite(rate)):
-            return "the physics state is not finite (NaN or inf)"
+        bad = [name.lower() for name, warning in self._bad.items() if warning.number]
+        if bad or not (math.isfinite(roll) and math.isfinite(rate)):
+            where = f" (MuJoCo found NaN, inf or a huge value in {', '.join(bad)})" if bad else ""
+            return f"the physics state is not finite{where}"
         if abs(roll) > self.roll_range:
             return (f"roll {math.degrees(roll):+.1f} deg left the mechanical range "
                     f"±{math.degrees(self.roll_range):g} deg")

@@ -104,9 +104,9 @@ def test_nan_and_range_stop_with_reason(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)                  # MuJoCo logs its NaN warning to the cwd
     plant = HoverPlant(_tb(), 0.01)
     assert plant.check(1e3) is None
-    plant.data.qvel[0] = float("nan")
+    plant.data.qvel[0] = float("nan")           # yaw: the roll joint is not the one hit
     plant.advance(np.array([0.0]), np.array([0.0]))
-    assert "not finite" in plant.check(1e3)
+    assert "the physics state is not finite (MuJoCo found NaN" in plant.check(1e3)
     tilted = HoverPlant(_tb(), 0.01, x0=[math.radians(37), 1.0])
     tilted.advance(np.array([0.0]), np.array([0.0]))
     assert "left the mechanical range ±37.5 deg" in tilted.check(1e3)
