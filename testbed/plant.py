@@ -195,7 +195,7 @@ class HoverPlant:
         self._roll_v = int(self.model.jnt_dofadr[self.model.joint("roll").id])
         w = tb["hold_bandwidth"]
         # critically damped PD on the encoder angle: kp = ω²/b, kd = 2ω/b
-        self._hold = {axis: (w * w / gains[axis], 2 * w / gains[axis])
+        self._hold = {axis: (self._qadr[axis], w * w / gains[axis], 2 * w / gains[axis])
                       for axis in ("pitch", "yaw") if axis in self._qadr}
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(-1)
@@ -207,12 +207,10 @@ class HoverPlant:
         self._bad = {name: self.data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{name}"))]
                      for name in ("QPOS", "QVEL", "QACC")}
         mujoco.mj_forward(self.model, self.data)
-        self._last_enc = {axis: self._encoder(axis) for axis in self._hold}
+        self._last_enc = {axis: quantize(self.data.qpos[adr], self.counts)
+                          for axis, (adr, _, _) in self._hold.items()}
         self._applied = [motor_voltage(v, self.dead_zone, self.saturation)
                          for v in self.mixer.voltages(0.0, 0.0, 0.0)]
-
-    def _encoder(self, axis):
-        return quantize(self.data.qpos[self._qadr[axis]], self.counts)
 
     @property
     def state(self):
@@ -227,10 +225,11 @@ class HoverPlant:
     def advance(self, u_applied, w):
         """Hold the voltages of command ``u_applied + w`` (V) over one sample."""
         cmd = {}
-        for axis, (kp, kd) in self._hold.items():
-            angle = self._encoder(axis)
-            cmd[axis] = -kp * angle - kd * (angle - self._last_enc[axis]) / self.Ts
-            self._last_enc[axis] = angle
+        qpos, last = self.data.qpos, self._last_enc
+        for axis, (adr, kp, kd) in self._hold.items():
+            angle = quantize(qpos[adr], self.counts)
+            cmd[axis] = -kp * angle - kd * (angle - last[axis]) / self.Ts
+            last[axis] = angle
         volts = self.mixer.voltages(float(u_applied[0]) + float(w[0]), cmd.get("pitch", 0.0),
                                     cmd.get("yaw", 0.0))
         dz, sat = self.dead_zone, self.saturation
