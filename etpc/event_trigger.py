@@ -29,7 +29,7 @@ def event_trigger(value, last_sent, omega, sigma):
     if sigma == 0:
         return True
     e = value - last_sent
-    return bool(e @ omega @ e > sigma * (value @ omega @ value))
+    return bool(e.dot(omega.dot(e)) > sigma * value.dot(omega.dot(value)))
 
 
 class EventTrigger:
@@ -43,17 +43,17 @@ class EventTrigger:
         Threshold σ >= 0.
     omega : array_like
         Weight Ω, symmetric positive definite, dim x dim (a scalar for dim = 1).
-    name : str
-        Used in error messages ("trigger.omega_u", ...).
+    signal : str
+        "u" or "y": error messages name ``trigger.sigma_<signal>`` and ``trigger.omega_<signal>``.
     """
 
-    def __init__(self, dim, sigma, omega, name="trigger"):
+    def __init__(self, dim, sigma, omega, signal="u"):
         sigma = float(sigma)
         if not np.isfinite(sigma) or sigma < 0:
-            raise ValueError(f"{name}: sigma must be a finite number >= 0, got {sigma}")
-        omega = as_matrix(omega, f"{name}: omega", rows=dim, cols=dim)
+            raise ValueError(f"trigger.sigma_{signal}: expected a finite number >= 0, got {sigma}")
+        omega = as_matrix(omega, f"trigger.omega_{signal}", rows=dim, cols=dim)
         if not np.allclose(omega, omega.T) or np.min(np.linalg.eigvalsh(omega)) <= 0:
-            raise ValueError(f"{name}: omega must be symmetric positive definite")
+            raise ValueError(f"trigger.omega_{signal}: must be symmetric positive definite")
         self.sigma = sigma
         self.omega = omega
         self.dim = dim
@@ -68,6 +68,7 @@ class EventTrigger:
         """Return (held value, fired) after offering ``value`` at this sample."""
         if self._first or event_trigger(value, self.held, self.omega, self.sigma):
             self._first = False
+            # A copy: the held value travels in packets and must not change with the caller's.
             self.held = np.array(value, dtype=float)
             self.count += 1
             return self.held, True
