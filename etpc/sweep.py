@@ -25,6 +25,7 @@ fraction of them that stayed stable.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import itertools
 import json
@@ -184,8 +185,14 @@ def row_columns(keys):
 
 
 def testbed_simulator():
-    """``testbed.experiments.simulate_testbed(scn, kind) -> SimResult``, or None when the
-    test-bed is not installed (imported only when called: it brings MuJoCo)."""
+    """``simulate(scn, kind) -> SimResult`` on the MuJoCo test-bed, or None when the test-bed
+    is not installed (imported only when called: it brings MuJoCo).
+
+    That is ``testbed.experiments.simulate_testbed`` if the test-bed has it, else
+    :func:`etpc.runner.simulate_scenario` with ``testbed.experiments.make_plant(scn)`` as the
+    plant (how ``etpc testbed`` runs one kind). A scenario's ``testbed.variants`` are not
+    expanded: the sweep's grid plays that role.
+    """
     import importlib
     try:
         module = importlib.import_module("testbed.experiments")
@@ -193,7 +200,16 @@ def testbed_simulator():
         if exc.name in ("testbed", "testbed.experiments"):
             return None
         raise
-    return getattr(module, "simulate_testbed", None)
+    if hasattr(module, "simulate_testbed"):
+        return module.simulate_testbed
+    if hasattr(module, "make_plant"):
+        return functools.partial(_on_plant, module.make_plant)
+    return None
+
+
+def _on_plant(make_plant, scn, kind):
+    from .runner import simulate_scenario
+    return simulate_scenario(scn, kind, plant_sim=make_plant(scn))
 
 
 def _no_testbed(scn, kind):

@@ -172,6 +172,20 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
     assert message in err and err.count("\n") == 1
 
 
+def test_testbed_rows_equal_the_testbeds_own_runs(tmp_path):
+    experiments = pytest.importorskip("testbed.experiments")
+    from etpc.scenario import load_scenario
+    overrides = (("run.duration", "0.5"), ("run.seed", "3"))
+    plan = SweepPlan("experiment1", overrides[:1], (), (3,), engine="testbed")
+    run_sweep(plan, tmp_path)
+    rows = {r["controller"]: r for r in _rows(tmp_path / "runs.csv")}
+    own = experiments.run_experiment(load_scenario("experiment1", list(overrides)))
+    assert set(rows) == set(own)
+    for kind, result in own.items():
+        for key, value in result.summary.items():
+            assert _figure_equal(rows[kind][key], value, exact=True), (kind, key)
+
+
 def test_testbed_missing_is_exit_2(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(sweep, "testbed_simulator", lambda: None)
     assert main(["sweep", "example1", "--seeds", "1", "--out", str(tmp_path), "--testbed"]) == 2
