@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .runner import build_run, links_from, simulate_scenario, unknown_disturbance
-from .simulate import SimResult, summarize
+from .simulate import LinearPlant, SimResult, summarize
 
 __all__ = ["LinkStats", "with_seed", "batch_unsupported", "simulate_batch", "simulate_seeds"]
 
@@ -353,13 +353,16 @@ def simulate_batch(scn, kind, seeds, full_log=False):
                 log["u_applied"][k], log["x"][k] = u_applied, x
             xu[:, n:] = u_applied
             xu[:, :n] = np.einsum("bi,ij->bj", xu, AB_t) + Fw[k]
-            if not np.abs(x).max() <= bound:   # "not <=" is also true for NaN
-                stopped = running & ~(np.abs(x).max(axis=1) <= bound)
-                finite = np.isfinite(x).all(axis=1)
-                for b in np.flatnonzero(stopped):
-                    why = ("plant state is not finite" if not finite[b] else
-                           f"plant state left the divergence bound {bound:g}")
-                    stop_reason[b] = f"t = {(k + 1) * plant.Ts:.2f} s: {why}"
+            # |x|_1 >= any norm LinearPlant.check may bound, so only seeds past it can stop;
+            # the plant's own check decides for them ("not <=" is also true for NaN).
+            near = np.abs(x).sum(axis=1)
+            if not near.max() <= bound:
+                stopped = np.zeros(batch, dtype=bool)
+                for b in np.flatnonzero(running & ~(near <= bound)):
+                    why = LinearPlant(plant, x[b]).check(bound)
+                    if why is not None:
+                        stopped[b] = True
+                        stop_reason[b] = f"t = {(k + 1) * plant.Ts:.2f} s: {why}"
                 k_done[stopped] = k + 1
                 running &= ~stopped
                 if not running.any():
