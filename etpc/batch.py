@@ -34,7 +34,6 @@ from .simulate import LinearPlant, SimResult, summarize
 
 __all__ = ["LinkStats", "with_seed", "batch_unsupported", "simulate_batch", "simulate_seeds"]
 
-_NEVER = np.iinfo(np.int64).max // 4  # "no later send yet" in the bound-violation rule
 
 
 @dataclass(frozen=True)
@@ -73,27 +72,34 @@ def _fires(value, held, trigger, first):
             > trigger.sigma * np.einsum("bi,ij,bj->b", value, om, value))
 
 
+def _zeros(shape, dtype=float):
+    """Zeros written now: the loop then fills rows of memory that is already mapped (a first
+    touch per page inside the loop costs more than the whole fill)."""
+    out = np.empty(shape, dtype)
+    out.fill(0)
+    return out
+
+
 class _BatchLink:
     """One link for every seed: send, deliver into a newest-wins buffer, tally afterwards.
 
     Packets in flight live in rings of ``max delay + 1`` instants (a packet sent at T arrives
-    by T + max delay, before its slot is reused), so a sample touches a few cache-resident rows.
-    Logged arrays are time-major (instant, seed).
+    by T + max delay, before its slot is reused), so a sample touches a few cache-resident rows;
+    what is kept per instant (sent, lost, bound violated) is one byte per seed.
     """
 
-    def __init__(self, links, steps, dim):
+    def __init__(self, links, steps, dim, keep_timestamps=False):
         self.bounds = links[0].bounds
         self.name = links[0].name
         self.cap = links[0].max_consecutive_losses
         # Seed-major (B, N): building it is a plain copy, and a sample reads only senders.
-        self.delays = np.array([lk.delays for lk in links])
+        self.delays = np.array([lk.delays for lk in links], dtype=np.int32)
         # Losses need a draw and a cap N >= 1 (Link.send); without both, skip the bookkeeping.
         self.lossy = self.cap > 0 and any(lk.loss_draws.any() for lk in links)
         if self.lossy:
             self.loss_draws = np.array([lk.loss_draws for lk in links]).T.copy()
         batch = len(links)
-        self.seeds = np.arange(batch)
-        self.dim = dim
+        self.steps, self.batch, self.dim = steps, batch, dim
         self.ring = int(self.delays.max(initial=0)) + 1
         self.arriving = np.full((self.ring, batch), -1, dtype=np.int64)  # newest timestamp
         self.flat_arriving = self.arriving.reshape(-1)
@@ -102,14 +108,14 @@ class _BatchLink:
         self.payloads = np.zeros((self.ring, batch, dim + 1))
         self.flat_payloads = self.payloads.reshape(self.ring * batch, dim + 1)
         self.count = np.zeros(batch)
+        self.counts = np.zeros((self.bounds[1] + 1, batch))   # the sender's, k−h2..k
         self.run_of_losses = np.zeros(batch, dtype=np.int64)
         self.timestamp = np.full(batch, -1, dtype=np.int64)
         self.packet = np.zeros((batch, dim + 1))
-        self.sent = np.zeros((steps, batch), dtype=bool)
-        self.lost = np.zeros((steps, batch), dtype=bool)
-        self.timestamps = np.zeros((steps, batch), dtype=np.int64)
-        self.counts = np.zeros((steps, batch))           # sends up to k, at the sender
-        self.counts_held = np.zeros((steps, batch))      # sends up to T, in the buffer
+        self.sent = _zeros((steps, batch), bool)
+        self.lost = _zeros((steps, batch), bool)
+        self.violated = _zeros((steps, batch), bool)
+        self.timestamps = _zeros((steps, batch), np.int64) if keep_timestamps else None
 
     def send(self, k, fired, value):
         """:meth:`etpc.network.Link.send` of ``value`` for the seeds where ``fired``."""
@@ -122,28 +128,38 @@ class _BatchLink:
         else:
             ok = np.flatnonzero(fired)
         # Sends come in time order: the last timestamp written at a slot is the newest.
-        steps, batch = self.sent.shape
-        slots = (self.delays.take(ok * steps + k) + k) % self.ring
-        self.flat_arriving[slots * batch + ok] = k
+        slots = (self.delays.take(ok * self.steps + k) + k) % self.ring
+        self.flat_arriving[slots * self.batch + ok] = k
         self.count += fired
-        self.counts[k] = self.count
+        self.counts[k % len(self.counts)] = self.count
         slot = self.payloads[k % self.ring]
         slot[:, :self.dim] = value
         slot[:, self.dim] = self.count
         self.sent[k] = fired
 
     def deliver(self, k):
-        """Buffer (timestamps, payloads) after the arrivals at k; timestamp -1: none yet."""
+        """Buffer (timestamps, payloads) after the arrivals at k; timestamp -1: none yet.
+
+        Also records :meth:`etpc.network.Link.bound_violated` at k: with T in the buffer, a
+        delay below h_1 (T > k − h_1), or some send s with T < s <= k − h_2, i.e. the sender
+        had sent more packets by k − h_2 than by T.
+        """
         slot = k % self.ring
         arrived = self.arriving[slot]
         newer = np.flatnonzero(arrived > self.timestamp)
         self.packet[newer] = self.flat_payloads.take(
-            (arrived.take(newer) % self.ring) * len(self.seeds) + newer, axis=0)
-        self.counts_held[k] = self.packet[:, self.dim]
-        T = self.timestamps[k]
-        np.maximum(self.timestamp, arrived, out=T)
+            (arrived.take(newer) % self.ring) * self.batch + newer, axis=0)
+        T = np.maximum(self.timestamp, arrived)
         self.timestamp = T
         self.arriving[slot] = -1
+        h1, h2 = self.bounds
+        if k >= h2:
+            np.greater(self.counts[(k - h2) % len(self.counts)], self.packet[:, self.dim],
+                       out=self.violated[k])
+        if h1 > 0:
+            self.violated[k] |= (T >= 0) & (T > k - h1)
+        if self.timestamps is not None:
+            self.timestamps[k] = T
         return T, self.packet[:, :self.dim]
 
     def delays_measured(self):
@@ -151,36 +167,20 @@ class _BatchLink:
         T = self.timestamps
         return np.where(T >= 0, np.arange(len(T))[:, None] - T, -1)
 
-    def violations(self):
-        """:meth:`etpc.network.Link.bound_violated` at every instant, for every seed.
-
-        With T in the buffer at k, the rule fires when T < k − h_1 fails (T > k − h_1) or when
-        some send s has T < s <= k − h_2: the sender had sent more packets by k − h_2 than by T.
-        """
-        h1, h2 = self.bounds
-        steps = len(self.sent)
-        out = np.zeros((steps, len(self.seeds)), dtype=bool)
-        if h2 < steps:
-            out[h2:] = self.counts[:steps - h2] > self.counts_held[h2:]
-        if h1 > 0:
-            T = self.timestamps
-            out |= (T >= 0) & (T > np.arange(steps)[:, None] - h1)
-        return out
-
     def stats(self, k_done):
         """One :class:`LinkStats` per seed, counting the first ``k_done[b]`` samples."""
-        steps, batch = self.sent.shape
-        ran = np.arange(steps)[:, None] < k_done[None, :]
+        instants = np.arange(self.steps, dtype=np.int32)[:, None]
+        ran = instants < k_done[None, :]
         sent = (self.sent & ran).sum(axis=0)
         lost = (self.lost & ran).sum(axis=0)
-        # Discarded: delivered while the run ran (arrival <= k_done − 1), and the buffer held a
-        # timestamp >= its own just before (same-instant arrivals are taken oldest first).
-        t, b = np.nonzero(self.sent & ~self.lost)
-        arrival = t + self.delays[b, t]
-        late = (arrival >= 1) & (arrival < k_done[b])
-        t, b, arrival = t[late], b[late], arrival[late]
-        discarded = self.timestamps[arrival - 1, b] >= t
-        disorder = np.bincount(b[discarded], minlength=batch)
+        # A packet is discarded when a later one arrived strictly before it (same-instant
+        # arrivals are taken oldest first, Assumption 2), if it arrived while the run ran.
+        never = np.iinfo(np.int32).max
+        arrival = np.where(self.sent & ~self.lost, instants + self.delays.T, never)
+        later_first = np.full_like(arrival, never)
+        later_first[:-1] = np.minimum.accumulate(arrival[:0:-1], axis=0)[::-1]
+        discarded = (later_first < arrival) & (arrival < k_done[None, :])
+        disorder = discarded.sum(axis=0)
         return [LinkStats(self.name, self.bounds, int(s), int(lo), int(d))
                 for s, lo, d in zip(sent, lost, disorder)]
 
@@ -306,26 +306,27 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     sensor = parts.sensor_trigger
     steps, batch = signals.steps, len(seeds)
     n, m, p = plant.n, plant.m, plant.p
-    sc = _BatchLink([lk[0] for lk in links], steps, p)
-    ca = _BatchLink([lk[1] for lk in links], steps, m)
+    sc = _BatchLink([lk[0] for lk in links], steps, p, full_log)
+    ca = _BatchLink([lk[1] for lk in links], steps, m, full_log)
     eso = _BatchESO(ctrl, batch)
-    AB_t, CCs_t = np.vstack([plant.A.T, plant.B.T]), np.vstack([plant.C, plant.Cs]).T
+    ABF_t = np.vstack([plant.A.T, plant.B.T, plant.F.T])
+    CCs_t = np.vstack([plant.C, plant.Cs]).T
     K_t = ctrl.K_aug.T
     ff = signals.r @ ctrl.N_r.T                                      # N_r r_k, (N, m)
-    Fw = np.einsum("bki,ij->kbj", w_all, plant.F.T)                 # F w_k, (N, B, n)
+    w_rows = np.ascontiguousarray(np.swapaxes(w_all, 0, 1))          # (N, B, q)
     bound = parts.divergence_bound
 
-    xu = np.zeros((batch, n + m))   # [x_k, ū_k]: the plant update is one product on it
-    xu[:, :n] = parts.x0
-    x = xu[:, :n]
+    xuw = np.zeros((batch, n + m + plant.q))   # [x_k, ū_k, w_k]: the plant update is one product
+    xuw[:, :n] = parts.x0
+    x = xuw[:, :n]
     z = np.tile(ctrl.z_hat, (batch, 1))
     y_held = np.zeros((batch, p))
     u_held = np.zeros((batch, m))
-    log = {"y_s": np.zeros((steps, batch, plant.ps))}
+    log = {"y_s": _zeros((steps, batch, plant.ps))}
     if full_log:
         for key, dim in (("y", p), ("u_tilde", m), ("u", m), ("u_applied", m), ("x", n),
                          ("z_hat", n + plant.r)):
-            log[key] = np.zeros((steps, batch, dim))
+            log[key] = _zeros((steps, batch, dim))
     y_s_log = log["y_s"]
     k_done = np.full(batch, steps)
     stop_reason = [None] * batch
@@ -351,13 +352,14 @@ def simulate_batch(scn, kind, seeds, full_log=False):
             if full_log:
                 log["y"][k], log["u_tilde"][k], log["u"][k] = y, u_tilde, u_held
                 log["u_applied"][k], log["x"][k] = u_applied, x
-            xu[:, n:] = u_applied
-            xu[:, :n] = np.einsum("bi,ij->bj", xu, AB_t) + Fw[k]
-            # |x|_1 >= any norm LinearPlant.check may bound, so only seeds past it can stop;
-            # the plant's own check decides for them ("not <=" is also true for NaN).
-            near = np.abs(x).sum(axis=1)
-            if not near.max() <= bound:
+            xuw[:, n:n + m] = u_applied
+            xuw[:, n + m:] = w_rows[k]
+            x[:] = np.einsum("bi,ij->bj", xuw, ABF_t)
+            # n max|x_i| bounds every norm LinearPlant.check may use, so only seeds past it can
+            # stop; the plant's own check decides for them ("not <=" is also true for NaN).
+            if not np.abs(x).max() * n <= bound:
                 stopped = np.zeros(batch, dtype=bool)
+                near = np.abs(x).max(axis=1) * n
                 for b in np.flatnonzero(running & ~(near <= bound)):
                     why = LinearPlant(plant, x[b]).check(bound)
                     if why is not None:
@@ -372,10 +374,10 @@ def simulate_batch(scn, kind, seeds, full_log=False):
                 x[~running] = 0.0
                 z[~running] = 0.0
     log["sc_sent"], log["ca_sent"] = sc.sent, ca.sent
-    log["violation_sc"], log["violation_ca"] = sc.violations(), ca.violations()
+    log["violation_sc"], log["violation_ca"] = sc.violated, ca.violated
     if full_log:
         log["d_sc"], log["d_ca"] = sc.delays_measured(), ca.delays_measured()
-        log["w"] = np.swapaxes(w_all, 0, 1)
+        log["w"] = w_rows
         log["t"] = np.arange(steps) * plant.Ts
     return _results(kind, log, signals.r, sc.stats(k_done), ca.stats(k_done), ctrl, k_done,
                     stop_reason, plant.Ts)
