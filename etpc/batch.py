@@ -7,8 +7,8 @@ the same loop, event for event:
 
 * the plant, controller matrices, triggers and links are those :func:`etpc.runner.build_run`
   builds; every seed's links and ω_u come from :func:`etpc.runner.links_from` and
-  :func:`etpc.runner.signals_from`, so delays and losses are drawn per send instant with the
-  same random calls as the scalar run of that seed;
+  :func:`etpc.runner.unknown_disturbance`, so delays and losses are drawn per send instant with
+  the same random calls as the scalar run of that seed;
 * the ESO update (14), (16), (17) uses the controller's :class:`~etpc.gain_schedule.GainSchedule`
   rows [Z_d, 𝒜^d ℒ, U_d, V_d], picked per seed by d = min(k − T, h_2^SC), and 𝒜 alone while the
   buffer is empty;
@@ -33,7 +33,6 @@ from .runner import build_run, links_from, simulate_scenario, unknown_disturbanc
 from .simulate import LinearPlant, SimResult, summarize
 
 __all__ = ["LinkStats", "with_seed", "batch_unsupported", "simulate_batch", "simulate_seeds"]
-
 
 
 @dataclass(frozen=True)
@@ -279,7 +278,8 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     -------
     list of SimResult
         One per seed, in order, with the same summary as ``simulate_scenario`` of that seed.
-        Logs are views into batch arrays; ``sc_link``/``ca_link`` are :class:`LinkStats`;
+        Logs are views into seed-major batch arrays; ``sc_link``/``ca_link`` are
+        :class:`LinkStats`;
         ``controller`` is the (shared) controller that carries the gains.
 
     Raises
@@ -316,7 +316,7 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     w_rows = np.ascontiguousarray(np.swapaxes(w_all, 0, 1))          # (N, B, q)
     bound = parts.divergence_bound
 
-    xuw = np.zeros((batch, n + m + plant.q))   # [x_k, ū_k, w_k]: the plant update is one product
+    xuw = np.zeros((batch, n + m + plant.q))   # [x_k, ū_k, w_k]: one product advances the plant
     xuw[:, :n] = parts.x0
     x = xuw[:, :n]
     z = np.tile(ctrl.z_hat, (batch, 1))
