@@ -11,7 +11,6 @@ smooth, low-order responses).
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 __all__ = ["peak_gain", "hinf_norm", "fir_hinf_norm"]
 
@@ -37,6 +36,9 @@ def peak_gain(response, grid=2049, refine=5):
     >>> round(peak_gain(lambda t: np.array([[1 + np.exp(-1j * t)]])), 12)
     2.0
     """
+    # scipy only when a norm is computed: the CLI imports this package to build its parser.
+    from scipy.optimize import minimize_scalar
+
     thetas = np.linspace(0.0, np.pi, grid)
     gains = np.array([np.linalg.norm(response(t), 2) for t in thetas])
     best = float(gains.max())

@@ -318,13 +318,28 @@ class Link:
     def bound_violated(self, k, timestamp):
         """True when no delay in the declared [h_1, h_2] explains the buffer's value at ``k``.
 
-        The buffer holds the packet sent at T; the sender held that value until its next send
-        s, so every delay in [k − s + 1, k − T] is consistent with it (notes, section 6).
+        ``timestamp`` is the buffer's (None before the first packet); see
+        :meth:`bound_violations`.
+        """
+        stamp = -1 if timestamp is None else timestamp
+        return bool(self.bound_violations(np.array([k]), np.array([stamp]))[0])
+
+    def bound_violations(self, steps, timestamps):
+        """Vectorised rule of :meth:`bound_violated` for many instants at once.
+
+        The buffer holds the packet sent at T (``timestamps``, −1 before the first packet);
+        the sender held that value until its next send s, so every delay in [k − s + 1, k − T]
+        is consistent with it (notes, section 6). A violation is an instant where that
+        interval misses [h_1, h_2]: a delay below h_1, or a newer packet overdue past h_2.
         """
         h1, h2 = self.bounds
-        if timestamp is not None and k - timestamp < h1:
-            return True
-        i = 0 if timestamp is None else bisect_right(self._send_steps, timestamp)
-        if i < len(self._send_steps) and self._send_steps[i] <= k:
-            return k - self._send_steps[i] + 1 > h2
-        return False
+        steps = np.asarray(steps)
+        timestamps = np.asarray(timestamps)
+        sends = np.asarray(self._send_steps, dtype=np.int64)
+        too_fast = (timestamps >= 0) & (steps - timestamps < h1)
+        nxt = np.searchsorted(sends, timestamps, side="right")
+        has_next = nxt < len(sends)
+        nxt_step = np.where(has_next, sends[np.minimum(nxt, max(len(sends) - 1, 0))]
+                            if len(sends) else 0, np.iinfo(np.int64).max)
+        overdue = has_next & (nxt_step <= steps) & (steps - nxt_step + 1 > h2)
+        return too_fast | overdue

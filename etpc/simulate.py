@@ -50,13 +50,13 @@ class LinearPlant:
         self.state = p.A @ self.state + p.B @ u_applied + p.F @ w
 
     def check(self, bound):
-        """None while the state is finite and inside ``bound``; else the reason to stop."""
-        x = self.state
-        if not np.all(np.isfinite(x)):
+        """None while the state is finite and its Euclidean norm is inside ``bound``."""
+        square = self.state.dot(self.state)
+        if square <= bound * bound:  # False for NaN as well: one comparison per sample
+            return None
+        if not np.isfinite(square):
             return "plant state is not finite"
-        if np.max(np.abs(x)) > bound:
-            return f"plant state left the divergence bound {bound:g}"
-        return None
+        return f"plant state left the divergence bound {bound:g}"
 
 
 @dataclass
@@ -102,9 +102,7 @@ def _allocate(steps, plant):
         "r": f(plant.ps), "y_s": f(plant.ps), "y": f(plant.p), "u_tilde": f(plant.m),
         "u": f(plant.m), "u_applied": f(plant.m), "d_sc": np.full(steps, -1),
         "d_ca": np.full(steps, -1), "sc_sent": np.zeros(steps, bool),
-        "ca_sent": np.zeros(steps, bool), "w": f(plant.q),
-        "violation_sc": np.zeros(steps, bool), "violation_ca": np.zeros(steps, bool),
-        "x": None, "z_hat": f(plant.n + plant.r),
+        "ca_sent": np.zeros(steps, bool), "w": f(plant.q), "z_hat": f(plant.n + plant.r),
     }
 
 
@@ -138,9 +136,11 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     log = _allocate(steps, plant)
     x_log = np.zeros((steps, np.size(plant_sim.state)))
     log["x"] = x_log
+    r_all, w_all = signals.r, signals.omega + signals.omega_u
+    log["r"][:] = r_all
+    log["w"][:] = w_all
     sc_buf, ca_buf = ReceiverBuffer(), ReceiverBuffer()
     u_zero = np.zeros(plant.m)
-    r_all, w_all = signals.r, signals.omega + signals.omega_u
     needs_applied = controller.needs_applied
     stop_reason = None
     k_done = 0
@@ -171,19 +171,15 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
             u_applied = u_zero if ca_buf.timestamp is None else ca_buf.payload
             if needs_applied:
                 controller.record_applied(k, u_applied)
-            log["r"][k] = r_all[k]
             log["y_s"][k] = y_s
             log["y"][k] = y
             log["u_tilde"][k] = u_tilde
             log["u"][k] = u
             log["u_applied"][k] = u_applied
-            log["d_sc"][k] = -1 if T is None else k - T
-            log["d_ca"][k] = -1 if ca_buf.timestamp is None else k - ca_buf.timestamp
             log["sc_sent"][k] = sc_fired
             log["ca_sent"][k] = ca_fired
-            log["w"][k] = w_all[k]
-            log["violation_sc"][k] = sc_link.bound_violated(k, T)
-            log["violation_ca"][k] = ca_link.bound_violated(k, ca_buf.timestamp)
+            log["d_sc"][k] = -1 if T is None else k - T
+            log["d_ca"][k] = -1 if ca_buf.timestamp is None else k - ca_buf.timestamp
             k_done = k + 1
             for obs in observers:
                 obs.on_sample(k, log)
@@ -193,14 +189,22 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
                 stop_reason = f"t = {(k + 1) * plant.Ts:.2f} s: {stop_reason}"
                 break
     finally:
-        trimmed = {key: (val[:k_done] if isinstance(val, np.ndarray) else val)
-                   for key, val in log.items()}
+        trimmed = {key: val[:k_done] for key, val in log.items()}
+        _derive(trimmed, sc_link, ca_link)
         result = SimResult(kind or controller.kind, trimmed, {}, sc_link, ca_link, controller,
                            stop_reason)
         result.summary = summarize(result, plant.Ts)
         for obs in observers:
             obs.on_close(result)
     return result
+
+
+def _derive(log, sc_link, ca_link):
+    """Columns computed once after the loop: the delay-bound violations of each link."""
+    k = log["k"]
+    for name, link in (("sc", sc_link), ("ca", ca_link)):
+        d = log[f"d_{name}"]
+        log[f"violation_{name}"] = link.bound_violations(k, np.where(d >= 0, k - d, -1))
 
 
 def summarize(result, Ts, settle_window=3.0):
