@@ -399,6 +399,9 @@ def _prepare(out, plan, resume):
                              "pass --resume to continue it or choose an empty folder")
         return []
     if not spec_path.exists():
+        if runs_path.exists():
+            raise SweepError(f"--resume: {out} has runs.csv but no sweep.json; choose another "
+                             "--out")
         return []
     old = json.loads(spec_path.read_text())
     if old != plan.spec():

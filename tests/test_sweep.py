@@ -123,6 +123,9 @@ def test_out_and_resume_checks(tmp_path):
     with pytest.raises(SweepError, match="seeds"):
         run_sweep(_plan(seeds=(0, 1)), tmp_path, resume=True)
     run_sweep(_plan(batch_size=5), tmp_path, resume=True)    # nothing left to run
+    (tmp_path / "sweep.json").unlink()
+    with pytest.raises(SweepError, match="no sweep.json"):
+        run_sweep(_plan(), tmp_path, resume=True)
 
 
 def test_failing_runs_become_rows(tmp_path):
