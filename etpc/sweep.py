@@ -36,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "SweepPlan", "Task", "run_task",
-           "row_columns", "run_sweep", "summarize_rows", "summary_table", "SweepError",
-           "testbed_simulator"]
+__all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "SweepPlan", "Task",
+           "run_task", "row_columns", "run_sweep", "summarize_rows", "summary_columns",
+           "summary_table", "SweepError", "testbed_simulator"]
 
 #: The fields of ``etpc simulate --json`` for one kind (:func:`etpc.simulate.summarize`, then
 #: ``paper_k_w``, which the CLI adds when the scenario gives it); the rows' result columns.
@@ -286,11 +286,13 @@ def _text(row, columns):
 
 
 def _read_rows(path, columns):
-    """Rows of an existing ``runs.csv`` (a torn last line, from a kill mid-write, is dropped)."""
-    text = path.read_text()
-    if not text.endswith("\n"):
-        text = text[:text.rfind("\n") + 1]
-    lines = text.splitlines()
+    """Rows of an existing ``runs.csv``; a torn last line (a kill mid-write) is cut off the
+    file, so that appended rows start on a line of their own."""
+    data = path.read_bytes()
+    if not data.endswith(b"\n"):
+        data = data[:data.rfind(b"\n") + 1]
+        os.truncate(path, len(data))
+    lines = data.decode().splitlines()
     if not lines:
         return []
     reader = csv.DictReader(lines)

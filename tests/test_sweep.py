@@ -110,8 +110,17 @@ def test_interrupted_sweep_keeps_rows_and_resumes_to_the_same_files(tmp_path):
     with open(part / "runs.csv", "a") as fh:
         fh.write("0.1,4,proposed,40,4.0,0.2")
     ran = []
+
+    def stop_again(done, total):
+        ran.append(total)
+        if done == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(_plan(), part, resume=True, progress=stop_again)
+    assert ran == [6 - 2] and len(_rows(part / "runs.csv")) == 4 + 1   # on a line of its own
     run_sweep(_plan(), part, resume=True, progress=lambda done, total: ran.append(total))
-    assert ran[-1] == 6 - 2
+    assert ran[-1] == 6 - 3
     for name in ("runs.csv", "summary.csv"):
         assert (part / name).read_bytes() == (full / name).read_bytes()
 
