@@ -6,10 +6,10 @@ grid point and chunk of ``batch_size`` seeds; a task runs every controller kind 
 for its seeds (one batched simulation per kind, :func:`etpc.batch.simulate_seeds`, or the
 MuJoCo test-bed run by run) and returns one row per (seed, kind). A task is a pure function of
 its scenario and seeds, and a batched run does not depend on the other seeds of its batch, so a
-row is the same whether it was computed serially, on local workers or on a cluster. Batched and
-scalar runs of a seed agree to rounding; over long runs the loop amplifies rounding until
-triggers fire at other instants (docs/scale.md), so ``engine="scalar"`` (``--scalar``) exists
-for rows that must equal ``etpc simulate`` exactly.
+row is the same whether it was computed serially, on local workers or on a cluster. The default
+engine, ``"scalar"``, runs ``etpc simulate``'s own loop seed by seed, so rows equal its figures
+exactly; ``"batch"`` (``--batched``) is ~50x faster, and agrees with it to rounding only: over
+long runs the loop amplifies rounding until triggers fire at other instants (docs/scale.md).
 
 Rows (:func:`row_columns`): the grid keys by their dotted names (the values as written on the
 command line), ``run.seed``, ``controller``, every summary field of ``etpc simulate`` and
@@ -111,7 +111,7 @@ class Task:
     point: tuple          # ((dotted key, value text), ...)
     scenario: dict        # validated, with the point's overrides
     seeds: tuple
-    engine: str = "batch"
+    engine: str = "scalar"
 
 
 @dataclass(frozen=True)
@@ -137,7 +137,7 @@ class SweepPlan:
     overrides: tuple
     grid: tuple
     seeds: tuple
-    engine: str = "batch"
+    engine: str = "scalar"
     batch_size: int = 100
 
     def __post_init__(self):

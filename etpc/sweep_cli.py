@@ -37,10 +37,11 @@ def register(subparsers):
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the CSV files")
     engine = p.add_mutually_exclusive_group()
     engine.add_argument("--testbed", action="store_const", dest="engine", const="testbed",
-                        default="batch", help="run on the MuJoCo test-bed")
-    engine.add_argument("--scalar", action="store_const", dest="engine", const="scalar",
-                        help="run seed by seed with etpc simulate's loop (rows equal its "
-                        "figures exactly; slower than the default batched loop)")
+                        default="scalar", help="run on the MuJoCo test-bed")
+    engine.add_argument("--batched", action="store_const", dest="engine", const="batch",
+                        help="advance each task's seeds together with the vectorised simulator "
+                        "(etpc.batch, ~50x faster; agrees with etpc simulate to rounding, "
+                        "which event triggers can amplify on long runs)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in DIR, running only what is not finished")
     p.add_argument("--batch-size", type=int, default=100, metavar="N",

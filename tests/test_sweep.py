@@ -44,7 +44,7 @@ def _figure_equal(cell, value, exact):
 @pytest.mark.parametrize("engine", ["batch", "scalar"])
 def test_rows_equal_single_simulate_runs(tmp_path, capsys, engine):
     table = _sweep(capsys, tmp_path / "s", "--workers", "0",
-                   *(["--scalar"] if engine == "scalar" else []))
+                   *(["--batched"] if engine == "batch" else []))
     assert "sc_rate %" in table and "proposed" in table
     rows = _rows(tmp_path / "s" / "runs.csv")
     assert len(rows) == 3 * 4 * 3          # sigma values x seeds x controller kinds
