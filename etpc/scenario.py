@@ -418,7 +418,9 @@ def load_raw(raw, overrides=(), default_name="scenario"):
 
 def schema_rows(spec=None, prefix=""):
     """(dotted key, default, accepts, doc) for every key: the README table is made from it."""
-    spec = SCHEMA if spec is None else spec
+    if spec is None:
+        _load_plugins()
+        spec = SCHEMA
     for key, sub in spec.items():
         if isinstance(sub, dict):
             yield from schema_rows(sub, prefix + key + ".")
