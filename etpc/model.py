@@ -14,6 +14,7 @@ Matrices are accepted as nested lists, numpy arrays or, for SISO plants, scalars
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -176,7 +177,7 @@ class Plant:
         """Exosystem dimension."""
         return self.Aw.shape[0]
 
-    @property
+    @cached_property
     def A_aug(self):
         """𝒜 = [[A, F C_w], [0, A_w]] of (4), size n + r."""
         n, r = self.n, self.r
@@ -184,12 +185,12 @@ class Plant:
         bottom = np.hstack([np.zeros((r, n)), self.Aw])
         return np.vstack([top, bottom])
 
-    @property
+    @cached_property
     def C_aug(self):
         """𝒞 = [C, 0] of (4)."""
         return np.hstack([self.C, np.zeros((self.p, self.r))])
 
-    @property
+    @cached_property
     def B_aug(self):
         """ℬ = [B; 0] of (21)."""
         return np.vstack([self.B, np.zeros((self.r, self.m))])

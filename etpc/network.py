@@ -31,6 +31,9 @@ __all__ = [
     "BernoulliLoss",
     "GilbertElliottLoss",
     "TraceLoss",
+    "DELAY_MODELS",
+    "LOSS_MODELS",
+    "model_from_table",
     "Packet",
     "Link",
     "ReceiverBuffer",
@@ -186,6 +189,45 @@ class TraceLoss:
 
     def sample(self, rng, horizon):
         return np.resize(np.asarray(self.lost, dtype=bool), horizon)
+
+
+DELAY_MODELS = {"constant": (ConstantDelay, ("value",), ()),
+                "uniform": (UniformDelay, ("low", "high"), ("hold",)),
+                "trace": (TraceDelay, ("values",), ())}
+LOSS_MODELS = {"none": (NoLoss, (), ()),
+               "bernoulli": (BernoulliLoss, ("p",), ()),
+               "gilbert_elliott": (GilbertElliottLoss, ("p_good_bad", "p_bad_good"),
+                                   ("loss_good", "loss_bad")),
+               "trace": (TraceLoss, ("lost",), ())}
+
+
+def model_from_table(table, models):
+    """Build a delay or loss model from a scenario table ``{kind = ..., <its fields>}``.
+
+    Parameters
+    ----------
+    table : dict
+        ``kind`` plus the required (and any optional) fields of that kind.
+    models : dict
+        :data:`DELAY_MODELS` or :data:`LOSS_MODELS`: kind -> (class, required, optional).
+
+    Raises
+    ------
+    ValueError
+        Unknown kind, missing or extra fields, or a bad value.
+
+    Examples
+    --------
+    >>> model_from_table({"kind": "uniform", "low": 1, "high": 17, "hold": 50}, DELAY_MODELS)
+    UniformDelay(low=1, high=17, hold=50)
+    """
+    fields = {k: v for k, v in table.items() if k != "kind"}
+    if table.get("kind") not in models:
+        raise ValueError(f"kind: expected one of {', '.join(models)}")
+    cls, required, optional = models[table["kind"]]
+    if not set(required) <= set(fields) <= set(required) | set(optional):
+        raise ValueError(f"fields: {table['kind']} takes {', '.join(required + optional)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
 
 
 @dataclass

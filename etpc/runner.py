@@ -58,21 +58,6 @@ def _seeds(scn):
     return np.random.SeedSequence(scn["run"]["seed"]).spawn(3)
 
 
-def _delay_model(spec):
-    kind = spec["kind"]
-    if kind == "constant":
-        return nw.ConstantDelay(spec["value"])
-    if kind == "uniform":
-        return nw.UniformDelay(spec["low"], spec["high"], spec.get("hold", 1))
-    return nw.TraceDelay(tuple(spec["values"]))
-
-
-def _loss_model(spec):
-    args = {k: (tuple(v) if isinstance(v, list) else v) for k, v in spec.items() if k != "kind"}
-    return {"none": nw.NoLoss, "bernoulli": nw.BernoulliLoss,
-            "gilbert_elliott": nw.GilbertElliottLoss, "trace": nw.TraceLoss}[spec["kind"]](**args)
-
-
 def links_from(scn, ideal=False):
     """(SC link, CA link) of a scenario; ``ideal``: no delay, no loss (delay-free case)."""
     steps = steps_of(scn)
@@ -83,7 +68,8 @@ def links_from(scn, ideal=False):
             out.append(nw.Link(nw.ConstantDelay(0), nw.NoLoss(), 0, steps, seed, (0, 0), name))
             continue
         bounds = None if spec["bounds"] == "auto" else spec["bounds"]
-        out.append(nw.Link(_delay_model(spec["delay"]), _loss_model(spec["loss"]),
+        out.append(nw.Link(nw.model_from_table(spec["delay"], nw.DELAY_MODELS),
+                           nw.model_from_table(spec["loss"], nw.LOSS_MODELS),
                            spec["max_consecutive_losses"], steps, seed, bounds, name))
     return tuple(out)
 

@@ -117,50 +117,28 @@ def _bounds(v):
 
 def _delay(v):
     """int (constant), [low, high] (uniform) or a table {kind = ..., ...}."""
-    from . import network as nw
+    from .network import DELAY_MODELS, model_from_table
     if isinstance(v, int) and not isinstance(v, bool):
-        return _delay({"kind": "constant", "value": v})
-    if isinstance(v, list):
+        v = {"kind": "constant", "value": v}
+    elif isinstance(v, list):
         if len(v) != 2:
             raise ValueError
-        return _delay({"kind": "uniform", "low": v[0], "high": v[1]})
+        v = {"kind": "uniform", "low": v[0], "high": v[1]}
     if not isinstance(v, dict):
         raise ValueError
-    v = dict(v)
-    kind = v.pop("kind", None)
-    makers = {"constant": (nw.ConstantDelay, ("value",), ()),
-              "uniform": (nw.UniformDelay, ("low", "high"), ("hold",)),
-              "trace": (nw.TraceDelay, ("values",), ())}
-    if kind not in makers:
-        raise ValueError
-    cls, required, optional = makers[kind]
-    if not set(required) <= set(v) <= set(required) | set(optional):
-        raise ValueError
-    cls(**{key: tuple(val) if isinstance(val, list) else val for key, val in v.items()})
-    return {"kind": kind, **v}
+    model_from_table(v, DELAY_MODELS)
+    return dict(v)
 
 
 def _loss(v):
     """"none" or a table {kind = "bernoulli"|"gilbert_elliott"|"trace", ...}."""
-    from . import network as nw
+    from .network import LOSS_MODELS, model_from_table
     if v == "none":
-        return {"kind": "none"}
+        v = {"kind": "none"}
     if not isinstance(v, dict):
         raise ValueError
-    v = dict(v)
-    kind = v.pop("kind", None)
-    makers = {"none": (nw.NoLoss, (), ()),
-              "bernoulli": (nw.BernoulliLoss, ("p",), ()),
-              "gilbert_elliott": (nw.GilbertElliottLoss, ("p_good_bad", "p_bad_good"),
-                                  ("loss_good", "loss_bad")),
-              "trace": (nw.TraceLoss, ("lost",), ())}
-    if kind not in makers:
-        raise ValueError
-    cls, required, optional = makers[kind]
-    if not set(required) <= set(v) <= set(required) | set(optional):
-        raise ValueError
-    cls(**{key: tuple(val) if isinstance(val, list) else val for key, val in v.items()})
-    return {"kind": kind, **v}
+    model_from_table(v, LOSS_MODELS)
+    return dict(v)
 
 
 def _times_values(v):
