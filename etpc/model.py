@@ -68,6 +68,11 @@ def as_matrix(value, name, rows=None, cols=None):
     return arr
 
 
+def _frozen(arr):
+    arr.setflags(write=False)
+    return arr
+
+
 def spectral_radius(M):
     """Largest eigenvalue modulus of the square matrix ``M``."""
     return float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 0.0
@@ -145,7 +150,7 @@ class Plant:
         for key, val in dict(A=A, B=B, F=F, C=C, Cs=Cs, Ts=Ts, Aw=Aw, Cw=Cw).items():
             object.__setattr__(self, key, val)
         for arr in (A, B, F, C, Cs, Aw, Cw):
-            arr.setflags(write=False)
+            _frozen(arr)
 
     @property
     def n(self):
@@ -183,17 +188,17 @@ class Plant:
         n, r = self.n, self.r
         top = np.hstack([self.A, self.F @ self.Cw])
         bottom = np.hstack([np.zeros((r, n)), self.Aw])
-        return np.vstack([top, bottom])
+        return _frozen(np.vstack([top, bottom]))
 
     @cached_property
     def C_aug(self):
         """𝒞 = [C, 0] of (4)."""
-        return np.hstack([self.C, np.zeros((self.p, self.r))])
+        return _frozen(np.hstack([self.C, np.zeros((self.p, self.r))]))
 
     @cached_property
     def B_aug(self):
         """ℬ = [B; 0] of (21)."""
-        return np.vstack([self.B, np.zeros((self.r, self.m))])
+        return _frozen(np.vstack([self.B, np.zeros((self.r, self.m))]))
 
 
 @dataclass(frozen=True, eq=False)
