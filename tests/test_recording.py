@@ -47,7 +47,7 @@ def _file_order(path):
 
 
 def test_every_channel_has_a_json_schema_and_messages_validate(lossy_run):
-    jsonschema = pytest.importorskip("jsonschema")
+    import jsonschema  # a test extra: the schemas are what Foxglove reads
     _, _, path = lossy_run
     summary, msgs = _file_order(path)
     topics = {ch.topic for ch in summary.channels.values()}
