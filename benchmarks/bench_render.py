@@ -45,7 +45,7 @@ def measure(frames=120, repeats=3, width=640, height=480):
             writer.close()
     renderer.close()
     return {f"render_fps_{width}x{height}": fps, f"render_encode_fps_{width}x{height}": best,
-            f"render_backend_is_egl": float(backend == "egl")}
+            "render_backend_is_egl": float(backend == "egl")}
 
 
 if __name__ == "__main__":

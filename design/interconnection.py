@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from etpc.artstein import artstein, inverse_powers
-from etpc.model import Gains, ModelError
+from etpc.model import ModelError
 from etpc.steady_state import k_w_steady_state
 
 from .hinf import fir_hinf_norm
