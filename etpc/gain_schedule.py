@@ -12,7 +12,7 @@ with ū_j the input the actuator applied at j. Substituting (16) into (14) gives
 
 where û and ū̂ are windows of past controller outputs and applied inputs, oldest first. This
 module builds Z_d, 𝒜^d ℒ, U_d, V_d once, for 0 <= d <= h_2^SC, so a controller step does a table
-look-up and four products: no matrix power inside a step.
+look-up and a few products: no matrix power inside a step.
 """
 
 from __future__ import annotations
