@@ -8,7 +8,7 @@ MuJoCo test-bed run by run) and returns one row per (seed, kind). A task is a pu
 its scenario and seeds, and a batched run does not depend on the other seeds of its batch, so a
 row is the same whether it was computed serially, on local workers or on a cluster. The default
 engine, ``"scalar"``, runs ``etpc simulate``'s own loop seed by seed, so rows equal its figures
-exactly; ``"batch"`` (``--batched``) is ~50x faster, and agrees with it to rounding only: over
+exactly; ``"batch"`` (``--batched``) is ~40x faster, and agrees with it to rounding only: over
 long runs the loop amplifies rounding until triggers fire at other instants (docs/scale.md).
 
 Rows (:func:`row_columns`): the grid keys by their dotted names (the values as written on the

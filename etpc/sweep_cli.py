@@ -40,7 +40,7 @@ def register(subparsers):
                         default="scalar", help="run on the MuJoCo test-bed")
     engine.add_argument("--batched", action="store_const", dest="engine", const="batch",
                         help="advance each task's seeds together with the vectorised simulator "
-                        "(etpc.batch, ~50x faster; agrees with etpc simulate to rounding, "
+                        "(etpc.batch, ~40x faster; agrees with etpc simulate to rounding, "
                         "which event triggers can amplify on long runs)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in DIR, running only what is not finished")
