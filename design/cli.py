@@ -144,7 +144,7 @@ def _print_ccl(scn, res):
 
 def _write_design(path, scn, res):
     import copy
-    from .toml_out import write_scenario
+    from etpc.toml_dump import write_toml
     new = copy.deepcopy(scn)
     new["name"] = f"{scn['name']}-ccl"
     new["description"] = (f"CCL design from {scn['name']}: γ = {res.gamma:.4g} "
@@ -158,4 +158,4 @@ def _write_design(path, scn, res):
     if a.Omega_y is not None:
         new["trigger"]["omega_y"] = a.Omega_y.tolist()
     new["design"]["beta"] = float(res.beta)
-    write_scenario(path, new, header=f"Written by `etpc design ccl {scn['name']}`.")
+    write_toml(path, new, header=f"Written by `etpc design ccl {scn['name']}`.")

@@ -15,7 +15,7 @@ render       offscreen rendering (EGL, OSMesa fallback), video and snapshots
 regression   golden roll-tracking figures of the experiments and their comparison
 
 Recording, figures and progress (docs/recording.md): recording, figures, paper_figures,
-report_cli, run_options, progress, toml_dump.
+report_cli, run_options, progress (the TOML writer they use is ``etpc.toml_dump``).
 cli          ``etpc testbed``
 """
 

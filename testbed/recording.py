@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .toml_dump import dumps as toml_dumps
+from etpc.toml_dump import dumps as toml_dumps
 
 __all__ = ["McapRecorder", "Recording", "read_recording", "SCHEMAS", "PACKET_SCHEMA",
            "SAMPLE_TOPICS", "package_versions"]

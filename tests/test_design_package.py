@@ -9,7 +9,7 @@ import sys
 import pytest
 
 MODULES = ["design.hinf", "design.interconnection", "design.lmi", "design.theorem1",
-           "design.gains", "design.toml_out", "design.signals", "design.ccl"]
+           "design.gains", "design.signals", "design.ccl"]
 
 
 @pytest.mark.parametrize("name", MODULES)

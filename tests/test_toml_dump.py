@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 import testbed.figures
 import testbed.progress
 import testbed.recording
-import testbed.toml_dump
+import etpc.toml_dump
 from etpc.scenario import builtin_scenarios, load_raw, load_scenario
-from testbed.toml_dump import dumps
+from etpc.toml_dump import dumps
 
 
 @pytest.mark.parametrize("name", sorted(builtin_scenarios()))
@@ -53,7 +53,7 @@ def test_round_trip(table):
     assert tomllib.loads(dumps(table)) == table
 
 
-@pytest.mark.parametrize("module", [testbed.toml_dump, testbed.recording, testbed.figures,
+@pytest.mark.parametrize("module", [etpc.toml_dump, testbed.recording, testbed.figures,
                                     testbed.progress])
 def test_docstring_examples(module):
     assert doctest.testmod(module).failed == 0

@@ -1,6 +1,7 @@
 """A small TOML writer for validated scenarios (the standard library only reads TOML).
 
-Recordings store the scenario they ran as TOML text, so that ``tomllib.loads`` followed by
+Recordings store the scenario they ran as TOML text, and ``etpc design ccl --out`` writes the
+designed scenario with it, so that ``tomllib.loads`` followed by
 :func:`etpc.scenario.load_raw` gives the same scenario back. Only what scenarios hold is
 supported: tables, arrays, strings, booleans, integers and floats (including ``inf``/``nan``).
 TOML has no null, so keys whose value is ``None`` are left out; in a validated scenario
@@ -11,11 +12,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 
 import numpy as np
 
-__all__ = ["dumps"]
+__all__ = ["dumps", "write_toml"]
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
@@ -117,3 +119,12 @@ def dumps(table):
     lines = []
     _table(table, [], lines)
     return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def write_toml(path, table, header=""):
+    """Write :func:`dumps` of ``table`` to ``path`` atomically; ``header`` lines become comments."""
+    text = "".join(f"# {line}\n" for line in header.splitlines()) + dumps(table)
+    tmp = f"{path}.part"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
