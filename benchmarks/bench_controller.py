@@ -2,7 +2,8 @@
 
 Prints µs per controller step for the precomputed ``proposed`` controller and for the
 straightforward :class:`etpc.reference.ReferenceController`, and the end-to-end time and
-samples per second of a 600 s Example 2 run with each. Run: ``python benchmarks/bench_controller.py``.
+samples per second of a 600 s Example 2 run with each.
+Run: ``python benchmarks/bench_controller.py``.
 """
 
 from __future__ import annotations

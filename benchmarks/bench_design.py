@@ -15,15 +15,14 @@ import time
 
 import numpy as np
 
+from etpc.design.ccl import CCLSettings, ccl
+from etpc.design.gains import placed_observer
+from etpc.design.interconnection import interconnected_model
+from etpc.design.lmi import SOLVERS
+from etpc.design.theorem1 import Theorem1Problem
 from etpc.model import Gains
 from etpc.runner import gains_from, links_from, plant_from
 from etpc.scenario import load_scenario
-
-from design.ccl import CCLSettings, ccl
-from design.gains import placed_observer
-from design.interconnection import interconnected_model
-from design.lmi import SOLVERS
-from design.theorem1 import Theorem1Problem
 
 
 def _model(name):

@@ -19,10 +19,10 @@ def _best(fn, repeat=3):
 
 
 def measure():
+    from etpc.io.figures import plot_traces, trace_from_result
+    from etpc.io.recording import McapRecorder
     from etpc.runner import simulate_scenario
     from etpc.scenario import load_scenario
-    from testbed.figures import plot_traces, trace_from_result
-    from testbed.recording import McapRecorder
     scn = load_scenario("example2", [("controller.kind", "proposed")])
     steps = int(round(scn["run"]["duration"] / scn["plant"]["Ts"]))
     with tempfile.TemporaryDirectory() as tmp:

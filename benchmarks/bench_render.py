@@ -13,15 +13,15 @@ import os
 import tempfile
 import time
 
-from testbed.render import gl_backend
+from etpc.testbed.render import gl_backend
 
 
 def measure(frames=120, repeats=3, width=640, height=480):
     """Return the figures as a dict (name -> number)."""
     backend = gl_backend()
     from etpc.scenario import load_scenario
-    from testbed.experiments import make_plant
-    from testbed.render import OffscreenRenderer, frame_writer
+    from etpc.testbed.experiments import make_plant
+    from etpc.testbed.render import OffscreenRenderer, frame_writer
     plant = make_plant(load_scenario("experiment1"))
     renderer = OffscreenRenderer(plant.model, width, height)
     roll = plant._roll_q

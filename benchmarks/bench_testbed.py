@@ -14,7 +14,7 @@ import timeit
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import load_scenario
 from etpc.simulate import LinearPlant
-from testbed.experiments import make_plant, run_experiment
+from etpc.testbed.experiments import make_plant, run_experiment
 
 
 def _best(func, repeats):

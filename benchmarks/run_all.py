@@ -66,7 +66,7 @@ def run(only=None):
         print(f"running bench_{topic} ...", file=sys.stderr, flush=True)
         try:
             results[topic] = {k: float(v) for k, v in _load(path).measure().items()}
-        except Exception as exc:  # noqa: BLE001 -- one broken benchmark must not stop the rest
+        except Exception as exc:  # one broken benchmark must not stop the rest
             errors[topic] = f"{type(exc).__name__}: {exc}"
     return {"machine": machine_info(), "results": results, "errors": errors}
 

@@ -4,7 +4,11 @@ Built on :mod:`etpc`'s model objects. Importing this package imports neither cvx
 solvers; :mod:`design.theorem1` and :mod:`design.ccl` import cvxpy when they are used.
 """
 
-from .interconnection import (DesignError, InterconnectedModel, interconnected_model,
-                              lemma2_structure)
+from .interconnection import (
+                              DesignError,
+                              InterconnectedModel,
+                              interconnected_model,
+                              lemma2_structure,
+)
 
 __all__ = ["DesignError", "InterconnectedModel", "interconnected_model", "lemma2_structure"]

@@ -27,10 +27,17 @@ from scipy.linalg import block_diag
 
 from etpc.model import Gains
 
-from .interconnection import (CHANNELS, DesignError, InterconnectedModel, check_beta,
-                              check_sigma, interconnected_model, ms_blocks,
-                              restrict)
 from .gains import steady_state_maps
+from .interconnection import (
+    CHANNELS,
+    DesignError,
+    InterconnectedModel,
+    check_beta,
+    check_sigma,
+    interconnected_model,
+    ms_blocks,
+    restrict,
+)
 from .lmi import AffineLMIProblem, SymPacking, affine_coefficients, sym_sqrt
 from .theorem1 import AUTO_ORDER, DEFAULT_SOLVER, MULTIPLIER_NAMES, Theorem1Problem, theta_matrices
 

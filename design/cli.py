@@ -53,6 +53,7 @@ def _lower_bound(model):
 
 def cmd_analyze(args):
     from etpc.cli import CliError, print_json
+
     from .interconnection import interconnected_model
     from .theorem1 import theorem1
     scn, plant, gains, scb, cab, solver = _setup(args)
@@ -80,6 +81,7 @@ def cmd_analyze(args):
 
 def _settings(scn, args):
     from etpc.cli import CliError
+
     from .ccl import CCLSettings
     knobs = dict(scn["design"]["ccl"])
     chosen = []
@@ -104,6 +106,7 @@ def _settings(scn, args):
 
 def cmd_ccl(args):
     from etpc.cli import CliError, print_json
+
     from .ccl import ccl
     scn, plant, gains, scb, cab, solver = _setup(args)
     settings = _settings(scn, args)
@@ -144,6 +147,7 @@ def _print_ccl(scn, res):
 
 def _write_design(path, scn, res):
     import copy
+
     from etpc.toml_dump import write_toml
     new = copy.deepcopy(scn)
     new["name"] = f"{scn['name']}-ccl"

@@ -288,7 +288,7 @@ def theorem1(model, beta, solver=DEFAULT_SOLVER, margin=1e-7, pd_margin=1e-7, op
     --------
     >>> from etpc.scenario import load_scenario
     >>> from etpc.runner import plant_from, gains_from
-    >>> from design.interconnection import interconnected_model
+    >>> from etpc.design.interconnection import interconnected_model
     >>> scn = load_scenario("example1")
     >>> ms = interconnected_model(plant_from(scn), gains_from(scn), (2, 2), (2, 2), 3e-4, 3e-5)
     >>> res = theorem1(ms, 0.996)

@@ -9,16 +9,16 @@ simulator of the closed loop over two impaired links.
 Importing ``etpc`` imports neither MuJoCo nor cvxpy.
 """
 
+from ._version import __version__
 from .artstein import Artstein, artstein
-from .controller import ETPController, KINDS, make_controller
+from .controller import KINDS, ETPController, make_controller
 from .event_trigger import EventTrigger, event_trigger
 from .model import Gains, ModelError, Plant
 from .network import Link, ReceiverBuffer
 from .scenario import ScenarioError, load_scenario
 from .simulate import LinearPlant, SimResult, closed_loop
 
-__version__ = "0.1.0"
-
-__all__ = ["Artstein", "artstein", "ETPController", "KINDS", "make_controller", "EventTrigger",
-           "event_trigger", "Gains", "ModelError", "Plant", "Link", "ReceiverBuffer",
-           "ScenarioError", "load_scenario", "LinearPlant", "SimResult", "closed_loop"]
+__all__ = ["__version__", "Artstein", "artstein", "ETPController", "KINDS", "make_controller",
+           "EventTrigger", "event_trigger", "Gains", "ModelError", "Plant", "Link",
+           "ReceiverBuffer", "ScenarioError", "load_scenario", "LinearPlant", "SimResult",
+           "closed_loop"]

@@ -1,29 +1,25 @@
-"""The ``etpc`` console script: ``simulate`` and ``list`` here, other subcommands by extension.
+"""The ``etpc`` console script: ``simulate``, ``list`` and ``sweep`` here, other subcommands by
+extension.
 
-Subcommands of the other packages (``design``, ``testbed``, ...) live in the modules listed in
-:data:`COMMAND_MODULES`; each has ``register(subparsers)`` and must not import MuJoCo or cvxpy
-until its command runs. Bad arguments and bad scenarios exit with status 2 and one line.
+Subcommands of the upper layers (``etpc.design``, ``etpc.testbed``, or another package) come
+from the ``etpc.commands`` entry points (:mod:`etpc.plugins`); each module has
+``register(subparsers)`` and must not import MuJoCo or cvxpy until its command runs. Bad
+arguments and bad scenarios exit with status 2 and one line.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import json
 import sys
 
 import numpy as np
 
+from . import plugins
+
 __all__ = ["main", "CliError", "add_scenario_args", "add_run_args", "scenario_from_args",
-           "print_json", "write_log_csv", "summary_table", "suffixed_path", "COMMAND_MODULES",
-           "RUN_OPTION_MODULES", "run_guarded"]
-
-COMMAND_MODULES = ("design.cli", "testbed.cli", "etpc.sweep_cli", "testbed.report_cli")
-
-# Modules with ``add_run_output_args(parser)``: output options (--mcap, --plot, --quiet, ...)
-# shared by every command that runs a scenario; light like COMMAND_MODULES.
-RUN_OPTION_MODULES = ("testbed.run_options",)
+           "print_json", "write_log_csv", "summary_table", "suffixed_path", "run_guarded"]
 
 
 class CliError(Exception):
@@ -44,27 +40,12 @@ def add_scenario_args(parser, json_help="print one JSON object"):
 
 
 def add_run_args(parser):
-    """Output options of a command that runs a scenario: ``--log`` and the extensions' options.
-
-    Each module of :data:`RUN_OPTION_MODULES` that is installed adds its options with
-    ``add_run_output_args(parser)`` and may set the parser default ``observers_for``, a
-    function ``(scn, kind, args) -> observers`` that the command passes to each run.
-    """
+    """Output options of a command that runs a scenario: ``--log``, ``--mcap``, ``--plot``,
+    ``--quiet`` (:mod:`etpc.io.run_options`), which also sets the parser default
+    ``observers_for``, a function ``(scn, kind, args) -> observers`` passed to each run."""
+    from .io.run_options import add_run_output_args
     parser.add_argument("--log", metavar="PATH.csv", help="write one row per sample")
-    for name in RUN_OPTION_MODULES:
-        module = _optional_module(name)
-        if module is not None:
-            module.add_run_output_args(parser)
-
-
-def _optional_module(name):
-    """Import an extension module; None when it (or its package) is not installed."""
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError as exc:
-        if exc.name and name.startswith(exc.name):
-            return None
-        raise
+    add_run_output_args(parser)
 
 
 def parse_overrides(items):
@@ -219,8 +200,9 @@ def suffixed_path(path, kind):
 
 
 def cmd_list(args):
-    from .scenario import builtin_scenarios
     import tomllib
+
+    from .scenario import builtin_scenarios
     for name, path in builtin_scenarios().items():
         desc = tomllib.loads(path.read_text()).get("description", "")
         print(f"{name:20s} {desc}")
@@ -229,6 +211,8 @@ def cmd_list(args):
 def build_parser():
     parser = _Parser(prog="etpc", description="Event-triggered predictor-based control with a "
                      "gain-scheduled ESO over impaired networks.")
+    from ._version import __version__
+    parser.add_argument("--version", action="version", version=f"etpc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="run a scenario on the linear plant")
     add_scenario_args(p)
@@ -236,10 +220,10 @@ def build_parser():
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("list", help="list the built-in scenarios")
     p.set_defaults(func=cmd_list)
-    for name in COMMAND_MODULES:
-        module = _optional_module(name)
-        if module is not None:
-            module.register(sub)
+    from . import sweep_cli
+    sweep_cli.register(sub)
+    for module in plugins.modules("etpc.commands"):
+        module.register(sub)
     return parser
 
 

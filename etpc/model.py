@@ -133,7 +133,8 @@ class Plant:
         try:
             Ts = float(self.Ts)
         except (TypeError, ValueError):
-            raise ModelError(f"Ts: expected a positive number of seconds, got {self.Ts!r}") from None
+            raise ModelError(f"Ts: expected a positive number of seconds, got {self.Ts!r}") \
+                from None
         if not np.isfinite(Ts) or Ts <= 0:
             raise ModelError(f"Ts: expected a positive number of seconds, got {self.Ts!r}")
         if np.linalg.cond(A) > 1e12:

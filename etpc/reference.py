@@ -70,8 +70,8 @@ class ReferenceController:
         if timestamp is not None:
             d = min(k - timestamp, self.h2s)
             e = (y_tilde - Ca @ matrix_power(inv(Aa), d) @ z
-                 + p.C @ matrix_power(inv(p.A), d) @ (self._phi(k, self.h1c) + self._phi(k, self.h2c)
-                                                      + self._omega(k, d)))  # (16)
+                 + p.C @ matrix_power(inv(p.A), d)
+                 @ (self._phi(k, self.h1c) + self._phi(k, self.h2c) + self._omega(k, d)))  # (16)
             z_next = z_next + matrix_power(Aa, d) @ self.L @ e  # (14)
         self.u[k] = u
         self.z_hat = z_next

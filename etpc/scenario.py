@@ -259,19 +259,12 @@ def register_scenario_dir(path):
         _SCENARIO_DIRS.append(path)
 
 
-PLUGIN_MODULES = ("design.schema", "testbed.schema")
-
-
 def _load_plugins():
-    """Import the extensions' schema modules, which call :func:`register_section` and
-    :func:`register_scenario_dir`; they are light (no MuJoCo, no cvxpy)."""
-    import importlib
-    for name in PLUGIN_MODULES:
-        try:
-            importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if not (exc.name and name.startswith(exc.name)):
-                raise
+    """Import the ``etpc.schema`` entry points (:mod:`etpc.plugins`), which call
+    :func:`register_section` and :func:`register_scenario_dir`; they are light (no MuJoCo, no
+    cvxpy)."""
+    from . import plugins
+    plugins.modules("etpc.schema")
 
 
 def validate(raw, spec=None, prefix=""):

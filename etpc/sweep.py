@@ -25,7 +25,6 @@ fraction of them that stayed stable.
 from __future__ import annotations
 
 import csv
-import functools
 import io
 import itertools
 import json
@@ -185,31 +184,13 @@ def row_columns(keys):
 
 
 def testbed_simulator():
-    """``simulate(scn, kind) -> SimResult`` on the MuJoCo test-bed, or None when the test-bed
-    is not installed (imported only when called: it brings MuJoCo).
+    """``simulate(scn, kind) -> SimResult`` on the MuJoCo test-bed (the ``testbed`` entry point
+    of ``etpc.engines``, :mod:`etpc.plugins`), or None when the test-bed is not installed.
 
-    That is ``testbed.experiments.simulate_testbed`` if the test-bed has it, else
-    :func:`etpc.runner.simulate_scenario` with ``testbed.experiments.make_plant(scn)`` as the
-    plant (how ``etpc testbed`` runs one kind). A scenario's ``testbed.variants`` are not
-    expanded: the sweep's grid plays that role.
+    A scenario's ``testbed.variants`` are not expanded: the sweep's grid plays that role.
     """
-    import importlib
-    try:
-        module = importlib.import_module("testbed.experiments")
-    except ModuleNotFoundError as exc:
-        if exc.name in ("testbed", "testbed.experiments"):
-            return None
-        raise
-    if hasattr(module, "simulate_testbed"):
-        return module.simulate_testbed
-    if hasattr(module, "make_plant"):
-        return functools.partial(_on_plant, module.make_plant)
-    return None
-
-
-def _on_plant(make_plant, scn, kind):
-    from .runner import simulate_scenario
-    return simulate_scenario(scn, kind, plant_sim=make_plant(scn))
+    from . import plugins
+    return plugins.engine("testbed")
 
 
 def _no_testbed(scn, kind):
@@ -248,12 +229,12 @@ def run_task(task):
                 results = simulate_seeds(scn, kind, task.seeds)
                 rows += [_row(task, s, kind, r.summary) for s, r in zip(task.seeds, results)]
                 continue
-            except Exception:  # noqa: BLE001 -- rerun seed by seed to attribute the error
+            except Exception:  # rerun seed by seed to attribute the error
                 simulate = simulate_scenario
         for seed in task.seeds:
             try:
                 rows.append(_row(task, seed, kind, simulate(with_seed(scn, seed), kind).summary))
-            except Exception as exc:  # noqa: BLE001 -- a failing run becomes a row
+            except Exception as exc:  # a failing run becomes a row
                 rows.append(_row(task, seed, kind, error=_error(exc)))
     return rows
 

@@ -80,8 +80,14 @@ def _progress(done, total):
 
 
 def cmd_sweep(args):
-    from .sweep import SweepError, SweepPlan, parse_grid, run_sweep, summary_table
-    from .sweep import testbed_simulator
+    from .sweep import (
+        SweepError,
+        SweepPlan,
+        parse_grid,
+        run_sweep,
+        summary_table,
+        testbed_simulator,
+    )
     if args.seeds < 1:
         raise CliError(f"--seeds: expected a whole number >= 1, got {args.seeds}")
     if args.seed_start < 0:

@@ -19,8 +19,16 @@ import sys
 import time
 from pathlib import Path
 
-from etpc.cli import (CliError, add_run_args, add_scenario_args, finish_runs, print_json,
-                      scenario_from_args, suffixed_path, write_log_csv)
+from etpc.cli import (
+    CliError,
+    add_run_args,
+    add_scenario_args,
+    finish_runs,
+    print_json,
+    scenario_from_args,
+    suffixed_path,
+    write_log_csv,
+)
 
 __all__ = ["register", "cmd_testbed", "IDENTIFY_SCENARIO"]
 
@@ -59,7 +67,7 @@ def _write_json(path, obj):
 class _Relabelled:
     """A run-option observer (``--mcap``, ``--plot``) that sees a variant's run by its label.
 
-    The options of :mod:`testbed.run_options` key runs by ``result.kind``; a variant's run has
+    The options of :mod:`etpc.io.run_options` key runs by ``result.kind``; a variant's run has
     the controller kind there (``proposed`` for each of experiment 2's runs), so its results
     reach them with ``kind`` replaced by the run's label.
     """
@@ -82,7 +90,7 @@ class _Relabelled:
 def _observers(args, scn, labels):
     """``observers_for(run scenario, label, plant)``: video/snapshot, then the run options.
 
-    The run options (``args.observers_for(scn, kind, args)`` of :mod:`testbed.run_options`)
+    The run options (``args.observers_for(scn, kind, args)`` of :mod:`etpc.io.run_options`)
     get one scenario for every run whose ``controller.kind`` lists the run labels, so that
     ``--mcap`` writes one file per run and ``--plot`` draws them all; they come last (the
     recorder must close last).
@@ -112,9 +120,10 @@ def _observers(args, scn, labels):
 def cmd_testbed(args):
     if args.scenario == "identify":
         return _cmd_identify(args)
+    from etpc.simulate import LOG_COLUMNS
+
     from .experiments import check_runs, run_experiment
     from .metrics import tracking_metrics
-    from etpc.simulate import LOG_COLUMNS
     scn = scenario_from_args(args)
     for option, path, suffix in (("--video", args.video, ".mp4"), ("--snapshot", args.snapshot,
                                                                    ".png")):

@@ -17,7 +17,8 @@ import copy
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import ScenarioError, validate
 
-__all__ = ["variants", "run_labels", "check_runs", "make_plant", "run_experiment"]
+__all__ = ["variants", "run_labels", "check_runs", "make_plant", "simulate_testbed",
+           "run_experiment"]
 
 
 def _merged(base, override):
@@ -95,6 +96,11 @@ def make_plant(scn):
     """The MuJoCo Hover of a scenario (``plant.x0``, if given, is (roll, roll rate))."""
     from .plant import HoverPlant
     return HoverPlant(scn["testbed"], scn["plant"]["Ts"], scn["plant"]["x0"])
+
+
+def simulate_testbed(scn, kind):
+    """One kind of a scenario on the MuJoCo Hover: the ``testbed`` sweep engine."""
+    return simulate_scenario(scn, kind, plant_sim=make_plant(scn))
 
 
 def run_experiment(scn, observers_for=None, plant_factory=make_plant, on_result=None):

@@ -1,7 +1,7 @@
 """``etpc figures``: our counterparts of the paper's Figs. 4-7, 9, 10 and Tables 1-5.
 
 Each figure is a list of runs (scenario, controller kind, overrides) drawn together in the
-paper's layout (:func:`testbed.figures.plot_traces`); its table puts the transmission rates we
+paper's layout (:func:`etpc.io.figures.plot_traces`); its table puts the transmission rates we
 compute beside the paper's printed ones. The paper's numbers (:data:`PAPER_RATES`) are data
 for comparison only: nothing here uses them to compute ours.
 
@@ -136,7 +136,7 @@ def load_run_scenario(run, user_overrides=()):
 def _experiment_runner():
     """``testbed.experiments.run_experiment`` or None when the test-bed is not installed."""
     try:
-        from testbed.experiments import run_experiment
+        from etpc.testbed.experiments import run_experiment
     except ModuleNotFoundError as exc:
         if exc.name and "testbed.experiments".startswith(exc.name):
             return None
@@ -230,9 +230,9 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
     dict
         Figure name -> {"paper", "png", "table", "skipped", "runs": {label: summary}}.
     """
+    from etpc.io.figures import display_units, plot_traces, trace_from_result
+    from etpc.io.progress import progress_bar
     from etpc.scenario import ScenarioError
-    from .figures import display_units, plot_traces, trace_from_result
-    from .progress import progress_bar
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     overrides = list(overrides)

@@ -23,7 +23,8 @@ import numpy as np
 
 from .model import TestbedError, compile_model, steps_per_sample
 
-__all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant", "MOTORS", "JOINTS"]
+__all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant",
+           "MOTORS", "JOINTS"]
 
 MOTORS = ("front", "back", "left", "right")
 JOINTS = ("yaw", "pitch", "roll")
@@ -45,8 +46,8 @@ def motor_voltage(v, dead_zone, saturation):
 
     Examples
     --------
-    >>> motor_voltage(0.3, 0.5, 10.0), motor_voltage(-12.0, 0.5, 10.0), motor_voltage(2.0, 0.5, 10.0)
-    (0.0, -10.0, 2.0)
+    >>> [motor_voltage(v, 0.5, 10.0) for v in (0.3, -12.0, 2.0)]
+    [0.0, -10.0, 2.0]
     """
     if -dead_zone < v < dead_zone:
         return 0.0
@@ -122,9 +123,9 @@ def axis_gains(model):
         mujoco.mj_fwdActuation(model, data)
         moments[i] = data.qfrc_actuator
     accel = np.linalg.solve(M, moments.T).T          # row i: qacc per volt on motor i
-    f, b, l, r = (model.actuator(name).id for name in MOTORS)
-    combos = {"roll": (accel[r] - accel[l]) / 2, "pitch": (accel[f] - accel[b]) / 2,
-              "yaw": (accel[r] + accel[l] - accel[f] - accel[b]) / 4}
+    front, back, left, right = (model.actuator(name).id for name in MOTORS)
+    combos = {"roll": (accel[right] - accel[left]) / 2, "pitch": (accel[front] - accel[back]) / 2,
+              "yaw": (accel[right] + accel[left] - accel[front] - accel[back]) / 4}
     out = {}
     for name, row in combos.items():
         jid = model.joint(name).id if _has_joint(model, name) else -1
@@ -253,7 +254,8 @@ class HoverPlant:
         return None
 
     def encoders(self):
-        """The three encoder counts (yaw, pitch, roll) as the hardware reports them (0 if locked)."""
+        """The three encoder counts (yaw, pitch, roll) as the hardware reports them (0 if
+        locked)."""
         qpos = self.data.qpos
         return [encoder_count(qpos[self._qadr[j]], self.counts) if j in self._qadr else 0
                 for j in JOINTS]

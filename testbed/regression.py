@@ -1,6 +1,6 @@
 """Golden roll-tracking figures of the built-in experiments, and their comparison.
 
-``python -m testbed.regression tests/golden_testbed.json`` recomputes the figures of
+``python -m etpc.testbed.regression tests/golden_testbed.json`` recomputes the figures of
 :func:`testbed.metrics.tracking_metrics` for every run of :data:`SCENARIOS` (fixed seeds, as
 in the TOML files) and writes them with :data:`TOLERANCES`; ``tests/test_testbed_regression.py``
 fails when a run moves outside them. Regenerate only after checking that a change is an
@@ -31,6 +31,7 @@ TOLERANCES = {
 def compute(name):
     """``{label: tracking metrics}`` of every run of built-in scenario ``name``."""
     from etpc.scenario import load_scenario
+
     from .experiments import run_experiment
     from .metrics import tracking_metrics
     scn = load_scenario(name)
@@ -88,7 +89,7 @@ def main(argv=None):
     """Write the golden file named on the command line."""
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
-        print("usage: python -m testbed.regression PATH.json", file=sys.stderr)
+        print("usage: python -m etpc.testbed.regression PATH.json", file=sys.stderr)
         return 2
     data = {"tolerances": TOLERANCES, "runs": {name: compute(name) for name in SCENARIOS}}
     with open(argv[0], "w") as fh:

@@ -95,7 +95,7 @@ def _context(backend, width, height):
         module = importlib.import_module(f"mujoco.{backend}")
         ctx = module.GLContext(width, height)
         ctx.make_current()
-    except Exception as exc:  # noqa: BLE001 - any failure here means "this backend is missing"
+    except Exception as exc:  # any failure here means "this backend is missing"
         raise TestbedError("offscreen rendering unavailable: "
                            + _missing(backend, f"{type(exc).__name__}: {exc}")) from None
     return ctx
@@ -115,7 +115,7 @@ class OffscreenRenderer:
     Examples
     --------
     >>> from etpc.scenario import load_scenario
-    >>> from testbed.experiments import make_plant
+    >>> from etpc.testbed.experiments import make_plant
     >>> plant = make_plant(load_scenario("experiment1"))
     >>> r = OffscreenRenderer(plant.model, 64, 48)
     >>> r.render(plant.data, "t = 0.00 s", "proposed").shape

@@ -45,7 +45,7 @@ def _labels(recordings):
 def cmd_report(args):
     """Print the summaries of recordings; ``--plot`` draws them in the paper's layout."""
     from etpc.cli import CliError, print_json, runs_json, summary_table
-    from .recording import read_recording
+    from etpc.io.recording import read_recording
     recordings = []
     for path in args.files:
         try:
@@ -59,7 +59,7 @@ def cmd_report(args):
     summaries = dict(zip(labels, (rec.summary for rec in recordings)))
     name = recordings[0].metadata.get("scenario", {}).get("name", "")
     if args.plot:
-        from .figures import display_units, plot_traces
+        from etpc.io.figures import display_units, plot_traces
         scale, unit = display_units(recordings[0].scenario_table)
         plot_traces([rec.trace(label) for rec, label in zip(recordings, labels)], args.plot,
                     f"scenario {name}", scale, unit)
@@ -79,6 +79,7 @@ def cmd_figures(args):
     """Regenerate the paper's figures and tables into ``--out``."""
     from etpc.cli import CliError, parse_overrides, print_json
     from etpc.scenario import ScenarioError
+
     from .paper_figures import make_figures
     try:
         result = make_figures(args.out, parse_overrides(args.overrides), args.quiet,
@@ -90,7 +91,7 @@ def cmd_figures(args):
     if args.json:
         print_json(result)
         return
-    for name, fig in result.items():
+    for fig in result.values():
         status = f"skipped: {fig['skipped']}" if fig["skipped"] else f"{args.out}/{fig['png']}"
         print(f"{fig['paper']:18s} {status}")
     print(f"report: {args.out}/report.md")

@@ -14,8 +14,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from etpc.scenario import (Field, _bool, _choice, _integer, _number, _string,
-                           register_scenario_dir, register_section)
+from etpc.scenario import (
+    Field,
+    _bool,
+    _choice,
+    _integer,
+    _number,
+    _string,
+    register_scenario_dir,
+    register_section,
+)
 
 __all__ = ["TESTBED_SECTION", "SCENARIO_DIR"]
 

@@ -24,7 +24,7 @@ def test_z_dynamics_match_notes_section3(h1, h2):
     d = rng.integers(h1, h2 + 1, size=steps + lag)
     x = np.zeros(3)
     uk = lambda j: u[j] if j >= 0 else np.zeros(2)  # noqa: E731
-    z_of = lambda k, x: x + art.phi_sum([uk(k - l) for l in range(1, h2 + 1)]) if h2 else x  # noqa: E731
+    z_of = lambda k, x: x + art.phi_sum([uk(k - j) for j in range(1, h2 + 1)]) if h2 else x  # noqa: E731
     for k in range(steps):
         z = z_of(k, x)
         x_next = A @ x + B @ uk(k - d[k]) + F @ w[k]

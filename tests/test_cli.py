@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from etpc.cli import main
-from etpc.scenario import builtin_scenarios, load_scenario, ScenarioError
+from etpc.scenario import ScenarioError, builtin_scenarios, load_scenario
 
 
 def _json(capsys, *argv):

@@ -7,15 +7,14 @@ import pytest
 
 from etpc.artstein import artstein
 from etpc.cli import main
+from etpc.design import lmi
+from etpc.design.ccl import CCLSettings, _CCLStep, ccl
+from etpc.design.gains import dlqr_gain, placed_observer, placed_state_feedback, steady_state_maps
+from etpc.design.interconnection import DesignError, interconnected_model
+from etpc.design.theorem1 import theorem1
 from etpc.runner import gains_from, plant_from
 from etpc.scenario import load_scenario
 from etpc.steady_state import k_w_steady_state
-
-from design import lmi
-from design.ccl import CCLSettings, _CCLStep, ccl
-from design.gains import dlqr_gain, placed_observer, placed_state_feedback, steady_state_maps
-from design.interconnection import DesignError, interconnected_model
-from design.theorem1 import theorem1
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +123,7 @@ def test_cli_ccl_out_simulates_with_fewer_transmissions(tmp_path, capsys):
 
 
 def test_ccl_gamma_respects_the_hinf_lower_bound(example1, designed):
-    from design.hinf import hinf_norm
+    from etpc.design.hinf import hinf_norm
     plant, gains = example1
     model = interconnected_model(plant, type(gains)(designed.K, designed.L, designed.Kw),
                                  (2, 2), (2, 2), 0.0, 0.0)

@@ -3,13 +3,12 @@
 import numpy as np
 import pytest
 
+from etpc.design.hinf import fir_hinf_norm
+from etpc.design.interconnection import interconnected_model
+from etpc.design.signals import lemma2_signals, replay
 from etpc.runner import build_run, gains_from
 from etpc.scenario import load_scenario
 from etpc.simulate import LinearPlant, closed_loop
-
-from design.hinf import fir_hinf_norm
-from design.interconnection import interconnected_model
-from design.signals import lemma2_signals, replay
 
 COMMON = [("disturbance.steps", "[[0.0, -0.2]]"), ("disturbance.unknown_amplitude", "0.0"),
           ("reference.kind", '"constant"'), ("reference.value", "0.0"),

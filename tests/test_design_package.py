@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-MODULES = ["design.hinf", "design.interconnection", "design.lmi", "design.theorem1",
-           "design.gains", "design.signals", "design.ccl"]
+MODULES = ["etpc.design.hinf", "etpc.design.interconnection", "etpc.design.lmi",
+           "etpc.design.theorem1", "etpc.design.gains", "etpc.design.signals", "etpc.design.ccl"]
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -20,7 +20,7 @@ def test_doctests(name):
 
 def test_cli_and_schema_do_not_import_cvxpy():
     code = ("import sys, etpc.cli, etpc.scenario as s; s.load_scenario('example1'); "
-            "etpc.cli.build_parser(); import design.cli, design.schema; "
+            "etpc.cli.build_parser(); import etpc.design.cli, etpc.design.schema; "
             "print(any(m.split('.')[0] in ('cvxpy', 'clarabel', 'cvxopt', 'scs') "
             "for m in sys.modules))")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))

@@ -4,14 +4,13 @@ import numpy as np
 import pytest
 from scipy.linalg import block_diag
 
+from etpc.design import lmi
+from etpc.design.hinf import hinf_norm
+from etpc.design.interconnection import DesignError, interconnected_model
+from etpc.design.theorem1 import Theorem1Problem, _weights, theorem1
 from etpc.model import Gains, ModelError, Plant
 from etpc.runner import gains_from, links_from, plant_from
 from etpc.scenario import load_scenario
-
-from design import lmi
-from design.hinf import hinf_norm
-from design.interconnection import DesignError, interconnected_model
-from design.theorem1 import Theorem1Problem, _weights, theorem1
 
 
 def model_of(name, overrides=(), sigma=None):
@@ -157,7 +156,7 @@ def test_bad_input_fails_before_any_solver(no_solver):
 
 def test_scs_indefinite_points_end_as_a_status():
     """SCS returns points with an indefinite X on this problem: a status, never a crash."""
-    from design.gains import placed_observer
+    from etpc.design.gains import placed_observer
     scn = load_scenario("example2")
     plant = plant_from(scn)
     sc, ca = links_from(scn)

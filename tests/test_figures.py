@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from etpc.cli import main
+from etpc.io.figures import Trace, plot_traces
 from etpc.runner import simulate_scenario
 from etpc.scenario import load_scenario
-from testbed.figures import Trace, plot_traces
-from testbed.paper_figures import PAPER_RATES, SIGMA_PAIRS, make_figures
+from etpc.testbed.paper_figures import PAPER_RATES, SIGMA_PAIRS, make_figures
 
 SHORT = [("run.duration", "2")]
 
@@ -77,7 +77,7 @@ def test_tables_are_computed_by_running(figures):
 def test_testbed_figures_use_the_experiment_runner(tmp_path):
     seen = []
 
-    def fake_run_experiment(scn):  # stands in for testbed.experiments.run_experiment
+    def fake_run_experiment(scn):  # stands in for etpc.testbed.experiments.run_experiment
         seen.append((scn["controller"]["kind"], scn["trigger"]["sigma_u"]))
         return {k: simulate_scenario(scn, k) for k in scn["controller"]["kind"]}
 

@@ -5,8 +5,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from etpc.network import (BernoulliLoss, ConstantDelay, GilbertElliottLoss, Link, NoLoss,
-                          ReceiverBuffer, TraceDelay, TraceLoss, UniformDelay)
+from etpc.network import (
+    BernoulliLoss,
+    ConstantDelay,
+    GilbertElliottLoss,
+    Link,
+    NoLoss,
+    ReceiverBuffer,
+    TraceDelay,
+    TraceLoss,
+    UniformDelay,
+)
 
 
 def _run(link, steps, send=lambda k: True):

@@ -2,9 +2,9 @@
 
 import io
 
+from etpc.io.progress import ProgressObserver, progress_bar
 from etpc.runner import simulate_scenario
 from etpc.scenario import load_scenario
-from testbed.progress import ProgressObserver, progress_bar
 
 
 class FakeTerminal(io.StringIO):

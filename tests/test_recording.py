@@ -14,10 +14,10 @@ import pytest
 from mcap.reader import make_reader
 
 from etpc.cli import main
+from etpc.io.recording import SAMPLE_TOPICS, McapRecorder, read_recording
 from etpc.runner import simulate_scenario
 from etpc.scenario import load_raw, load_scenario
 from etpc.simulate import LinearPlant
-from testbed.recording import SAMPLE_TOPICS, McapRecorder, read_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 

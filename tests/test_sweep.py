@@ -185,7 +185,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
 
 
 def test_testbed_rows_equal_the_testbeds_own_runs(tmp_path):
-    experiments = pytest.importorskip("testbed.experiments")
+    experiments = pytest.importorskip("etpc.testbed.experiments")
     from etpc.scenario import load_scenario
     overrides = (("run.duration", "0.5"), ("run.seed", "3"))
     plan = SweepPlan("experiment1", overrides[:1], (), (3,), engine="testbed")

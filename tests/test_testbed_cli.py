@@ -137,7 +137,7 @@ def test_missing_renderer_names_library_and_package(tmp_path):
 
 def test_interrupted_run_leaves_finished_outputs(tmp_path, capsys, monkeypatch):
     """Ctrl-C in the second run: the first run's files are complete, the video is playable."""
-    from testbed.plant import HoverPlant
+    from etpc.testbed.plant import HoverPlant
     advance, calls = HoverPlant.advance, []
 
     def interrupting(self, u, w):
@@ -173,7 +173,7 @@ def test_cli_and_schema_stay_light():
 
 def test_run_options_per_variant(tmp_path, capsys):
     """--mcap writes one file per variant with the test-bed topics; --plot draws every run."""
-    from testbed.recording import read_recording
+    from etpc.io.recording import read_recording
     mcap, plot = tmp_path / "r.mcap", tmp_path / "p.png"
     out = _json(capsys, "testbed", "experiment2", "--set", "run.duration=1", "--mcap", str(mcap),
                 "--plot", str(plot), "--quiet", "--json", "--out", str(tmp_path / "o"))

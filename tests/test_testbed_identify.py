@@ -7,7 +7,7 @@ import pytest
 
 from etpc.cli import main
 from etpc.scenario import load_scenario
-from testbed.identify import _double_integral_zoh, fit_roll_model, multisine, zoh
+from etpc.testbed.identify import _double_integral_zoh, fit_roll_model, multisine, zoh
 
 A36 = np.array([[1.0, 0.01], [0.0, 1.0]])
 B36 = np.array([[0.0], [0.001]])

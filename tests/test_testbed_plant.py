@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from etpc.scenario import load_scenario, ScenarioError
-from testbed.model import TestbedError, compile_model, steps_per_sample
-from testbed.plant import HoverPlant, Mixer, motor_voltage, quantize
+from etpc.scenario import ScenarioError, load_scenario
+from etpc.testbed.model import TestbedError, compile_model, steps_per_sample
+from etpc.testbed.plant import HoverPlant, Mixer, motor_voltage, quantize
 
 
 def _tb(*overrides):
@@ -15,8 +15,9 @@ def _tb(*overrides):
 
 
 def test_motor_dead_zone_and_saturation():
-    assert [motor_voltage(v, 0.5, 10.0) for v in (-12, -10, -0.6, -0.5, -0.2, 0, 0.49, 0.5, 3, 11)] \
-        == [-10, -10, -0.6, -0.5, 0, 0, 0, 0.5, 3, 10]
+    volts = (-12, -10, -0.6, -0.5, -0.2, 0, 0.49, 0.5, 3, 11)
+    expected = [-10, -10, -0.6, -0.5, 0, 0, 0, 0.5, 3, 10]
+    assert [motor_voltage(v, 0.5, 10.0) for v in volts] == expected
 
 
 def test_encoder_quantization():
@@ -70,8 +71,8 @@ def test_telemetry_after_dead_zone_and_saturation():
     plant.advance(np.array([100.0]), np.array([0.0]))
     tel = plant.telemetry()
     assert set(tel) == {"motors", "joints"} and len(tel["joints"]) == 3
-    f, b, l, r = tel["motors"]
-    assert (l, r) == (-10.0, 10.0)
+    _, _, left, right = tel["motors"]
+    assert (left, right) == (-10.0, 10.0)
     plant.advance(np.array([1.0]), np.array([0.0]))     # 0.118 V per side: inside ±0.5 V
     assert plant.telemetry()["motors"][2:] == [0.0, 0.0]
 

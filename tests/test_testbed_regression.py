@@ -1,6 +1,6 @@
 """Roll-tracking regression of the test-bed experiments, and the wiring test.
 
-Golden values: tests/golden_testbed.json, made by ``python -m testbed.regression`` (see
+Golden values: tests/golden_testbed.json, made by ``python -m etpc.testbed.regression`` (see
 testbed/regression.py for when to regenerate them).
 """
 
@@ -13,9 +13,9 @@ import pytest
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import load_scenario
 from etpc.simulate import LinearPlant
-from testbed.experiments import run_experiment
-from testbed.metrics import tracking_metrics
-from testbed.regression import TOLERANCES, compare
+from etpc.testbed.experiments import run_experiment
+from etpc.testbed.metrics import tracking_metrics
+from etpc.testbed.regression import TOLERANCES, compare
 
 GOLDEN = json.loads((Path(__file__).parent / "golden_testbed.json").read_text())
 
@@ -87,7 +87,7 @@ def test_wiring_linear_plant_reproduces_simulate(name):
         return LinearPlant(parts.plant, parts.x0)
 
     ours = run_experiment(scn, plant_factory=linear)
-    from testbed.experiments import run_labels
+    from etpc.testbed.experiments import run_labels
     for label, vscn, kind in run_labels(scn):
         ref = simulate_scenario(vscn, kind)
         assert ours[label].summary == ref.summary
@@ -96,7 +96,7 @@ def test_wiring_linear_plant_reproduces_simulate(name):
 
 
 def test_a_variant_is_the_scenario_with_its_overrides():
-    from testbed.experiments import variants
+    from etpc.testbed.experiments import variants
     label, scn = variants(load_scenario("experiment2"))[2]
     assert label == "su=0.1,sy=1e-4"
     assert scn == load_scenario("experiment2", [("trigger.sigma_u", "0.1"),

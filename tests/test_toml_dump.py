@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import testbed.figures
-import testbed.progress
-import testbed.recording
+import etpc.io.figures
+import etpc.io.progress
+import etpc.io.recording
 import etpc.toml_dump
 from etpc.scenario import builtin_scenarios, load_raw, load_scenario
 from etpc.toml_dump import dumps
@@ -53,7 +53,7 @@ def test_round_trip(table):
     assert tomllib.loads(dumps(table)) == table
 
 
-@pytest.mark.parametrize("module", [etpc.toml_dump, testbed.recording, testbed.figures,
-                                    testbed.progress])
+@pytest.mark.parametrize("module", [etpc.toml_dump, etpc.io.recording, etpc.io.figures,
+                                    etpc.io.progress])
 def test_docstring_examples(module):
     assert doctest.testmod(module).failed == 0

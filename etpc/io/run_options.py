@@ -5,7 +5,7 @@
 ``observers_for``; the command then passes ``args.observers_for(scn, kind, args)`` to the run
 of each controller kind:
 
-* ``--mcap PATH.mcap``: :class:`~testbed.recording.McapRecorder`; a scenario with several
+* ``--mcap PATH.mcap``: :class:`~etpc.io.recording.McapRecorder`; a scenario with several
   kinds writes one file per kind, ``PATH-KIND.mcap`` (as ``--log`` does for CSV);
 * ``--plot PATH.png``: one figure with every kind in the paper's layout, drawn once the last
   kind has run (or when a run is interrupted, with the kinds run so far);
@@ -55,6 +55,7 @@ def observers_for(scn, kind, args):
     list
     """
     from etpc.cli import suffixed_path
+
     from .progress import ProgressObserver
     kinds = list(scn["controller"]["kind"])
     out = [ProgressObserver(f"{scn['name']} {kind}", getattr(args, "quiet", False))]

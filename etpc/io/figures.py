@@ -3,7 +3,7 @@ link's transmissions as tick marks under them (Figs. 4-7, 9, 10).
 
 A :class:`Trace` is what one variant contributes to a figure; it comes from a
 :class:`~etpc.simulate.SimResult` (:func:`trace_from_result`) or from a recording
-(:meth:`testbed.recording.Recording.trace`). Matplotlib is imported with the Agg backend only
+(:meth:`etpc.io.recording.Recording.trace`). Matplotlib is imported with the Agg backend only
 inside :func:`plot_traces`, so importing this module needs no display and stays light.
 """
 
@@ -111,7 +111,7 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit=""):
             set_point_drawn = tr.r
         ax_y.plot(tr.t, tr.y_s * y_scale, color=colour, ls=style, lw=1.3, label=tr.label)
         ax_u.step(tr.t, tr.u, where="post", color=colour, ls=style, lw=1.1, label=tr.label)
-        for j, (times, link) in enumerate(((tr.sc_times, "SC"), (tr.ca_times, "CA"))):
+        for j, times in enumerate((tr.sc_times, tr.ca_times)):
             row = rows - 1 - (2 * i + j)
             ax_tx.vlines(times, row + 0.1, row + 0.9, color=colour, lw=0.6)
     ax_y.set_ylabel(f"output y_s [{y_unit}]" if y_unit else "output y_s")

@@ -419,7 +419,7 @@ class Recording:
                         default_name=self.metadata.get("scenario", {}).get("name"))
 
     def trace(self, label=None):
-        """The :class:`testbed.figures.Trace` of this run (for plotting)."""
+        """The :class:`etpc.io.figures.Trace` of this run (for plotting)."""
         from .figures import Trace
         m = self.messages
 
