@@ -132,9 +132,9 @@ def main(argv: list[str]) -> int:
     print("| module | imports (internal; `*` = only inside a function) |")
     print("| --- | --- |")
     for name in sorted(graph):
-        deps = ", ".join(f"{t}{'*' if lazy else ''}"
-                         for t, lazy in sorted(graph[name].items()))
-        print(f"| `{name}` | {deps or '–'} |")
+        listed = ", ".join(f"{t}{'*' if lazy else ''}"
+                           for t, lazy in sorted(graph[name].items()))
+        print(f"| `{name}` | {listed or '–'} |")
     layer_edges: dict[tuple[str, str], bool] = {}
     for src, deps in graph.items():
         for dst, lazy in deps.items():
