@@ -15,10 +15,14 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from . import checks
 
 __all__ = [
     "ScenarioError", "Field", "SCHEMA", "load_scenario", "builtin_scenarios", "apply_override",
@@ -34,88 +38,90 @@ class ScenarioError(ValueError):
 class Field:
     """One scenario key: a checker that returns the normalised value, a default and a doc."""
 
-    check: object
-    default: object = None
+    check: Callable[[Any], Any]
+    default: Any = None
     doc: str = ""
     accepts: str = ""
     required: bool = False
 
 
-# --- checkers: each returns the normalised value or raises ValueError("what it accepts") ----
+# --- checkers: each returns the normalised value or raises ValueError; the rules themselves
+# are in etpc.checks, and validate() words the message with the dotted key and Field.accepts.
 
-def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False):
-    def check(v):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ValueError
-        if v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
-            raise ValueError
-        return float(v)
+Checker = Callable[[Any], Any]
+
+
+def _number(lo: float = -math.inf, hi: float = math.inf, lo_open: bool = False,
+            hi_open: bool = False) -> Checker:
+    def check(v: Any) -> float:
+        return checks.number(v, "value", lo, hi, lo_open=lo_open, hi_open=hi_open)
     return check
 
 
-def _integer(lo=0):
-    def check(v):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ValueError
-        return v
+def _integer(lo: int = 0) -> Checker:
+    def check(v: Any) -> int:
+        return checks.whole(v, "value", lo)
     return check
 
 
-def _choice(*options):
-    def check(v):
-        if v not in options:
-            raise ValueError
-        return v
+def _choice(*options: Any) -> Checker:
+    def check(v: Any) -> Any:
+        return checks.choice(v, "value", options)
     return check
 
 
-def _matrix(v):
-    arr = np.array(v, dtype=float)
-    if arr.ndim > 2 or arr.size == 0 or not np.all(np.isfinite(arr)):
-        raise ValueError
-    return arr.tolist()
+def _matrix(v: Any) -> list[Any]:
+    if isinstance(v, bool):
+        raise ValueError("a boolean is not a matrix")
+    arr = np.array(v, dtype=float)  # OverflowError, ValueError: caught by validate()
+    if arr.ndim > 2:
+        raise ValueError("more than two dimensions")
+    checks.matrix(arr, "value")
+    out: list[Any] = arr.tolist()
+    return out
 
 
-def _optional_matrix(v):
+def _optional_matrix(v: Any) -> list[Any] | None:
     return None if v is None else _matrix(v)
 
 
-def _k_w(v):
+def _k_w(v: Any) -> Any:
     return v if v == "auto" else _matrix(v)
 
 
-def _kinds(v):
+def _kinds(v: Any) -> list[str]:
     from .controller import KINDS
     kinds = [v] if isinstance(v, str) else v
-    if not isinstance(kinds, list) or not kinds or any(k not in KINDS for k in kinds):
+    if not isinstance(kinds, list) or not kinds:
         raise ValueError
+    for k in kinds:
+        checks.choice(k, "value", KINDS)
     if len(set(kinds)) != len(kinds):
         raise ValueError
     return kinds
 
 
-def _bool(v):
+def _bool(v: Any) -> bool:
     if not isinstance(v, bool):
         raise ValueError
     return v
 
 
-def _string(v):
+def _string(v: Any) -> str:
     if not isinstance(v, str):
         raise ValueError
     return v
 
 
-def _bounds(v):
+def _bounds(v: Any) -> Any:
     if v == "auto":
         return v
-    if (not isinstance(v, list) or len(v) != 2 or any(isinstance(h, bool) or not isinstance(h, int)
-                                                      for h in v) or not 0 <= v[0] <= v[1]):
+    if not isinstance(v, list):
         raise ValueError
-    return v
+    return list(checks.delay_bounds(v, "value"))
 
 
-def _delay(v):
+def _delay(v: Any) -> dict[str, Any]:
     """int (constant), [low, high] (uniform) or a table {kind = ..., ...}."""
     from .network import DELAY_MODELS, model_from_table
     if isinstance(v, int) and not isinstance(v, bool):
@@ -130,7 +136,7 @@ def _delay(v):
     return dict(v)
 
 
-def _loss(v):
+def _loss(v: Any) -> dict[str, Any]:
     """"none" or a table {kind = "bernoulli"|"gilbert_elliott"|"trace", ...}."""
     from .network import LOSS_MODELS, model_from_table
     if v == "none":
@@ -141,7 +147,7 @@ def _loss(v):
     return dict(v)
 
 
-def _times_values(v):
+def _times_values(v: Any) -> list[list[Any]]:
     """[[t0, v0], [t1, v1], ...] with increasing times, values scalars or lists."""
     if not isinstance(v, list) or not v:
         raise ValueError
@@ -156,7 +162,7 @@ def _times_values(v):
     return out
 
 
-def _link_section(name):
+def _link_section(name: str) -> dict[str, Field]:
     return {
         "delay": Field(_delay, 0, f"transmission delay of each {name} packet, in samples",
                        "a whole number (constant), [low, high] (uniform integers), or "
@@ -174,7 +180,9 @@ def _link_section(name):
     }
 
 
-SCHEMA = {
+Spec = dict[str, Any]  # key -> Field, or key -> nested Spec
+
+SCHEMA: Spec = {
     "name": Field(_string, None, "scenario name", "a string"),
     "description": Field(_string, "", "one line shown by `etpc list`", "a string"),
     "plant": {
@@ -247,19 +255,19 @@ SCHEMA = {
 _SCENARIO_DIRS = [Path(__file__).parent / "scenarios"]
 
 
-def register_section(name, spec):
+def register_section(name: str, spec: Spec) -> None:
     """Add a top-level section (dict of :class:`Field`) that other packages understand."""
     SCHEMA[name] = spec
 
 
-def register_scenario_dir(path):
+def register_scenario_dir(path: str | Path) -> None:
     """Add a folder of built-in ``*.toml`` scenarios."""
     path = Path(path)
     if path not in _SCENARIO_DIRS:
         _SCENARIO_DIRS.append(path)
 
 
-def _load_plugins():
+def _load_plugins() -> None:
     """Import the ``etpc.schema`` entry points (:mod:`etpc.plugins`), which call
     :func:`register_section` and :func:`register_scenario_dir`; they are light (no MuJoCo, no
     cvxpy)."""
@@ -267,7 +275,7 @@ def _load_plugins():
     plugins.modules("etpc.schema")
 
 
-def validate(raw, spec=None, prefix=""):
+def validate(raw: Any, spec: Spec | None = None, prefix: str = "") -> dict[str, Any]:
     """Return ``raw`` with every key checked and every default filled in.
 
     Raises
@@ -283,7 +291,7 @@ def validate(raw, spec=None, prefix=""):
         where = f"under '{prefix.rstrip('.')}'" if prefix else "at the top level"
         raise ScenarioError(f"unknown key '{prefix}{unknown[0]}'; accepted {where}: "
                             f"{', '.join(sorted(spec))}")
-    out = {}
+    out: dict[str, Any] = {}
     for key, sub in spec.items():
         dotted = prefix + key
         if isinstance(sub, dict):
@@ -296,20 +304,42 @@ def validate(raw, spec=None, prefix=""):
             continue
         try:
             out[key] = sub.check(raw[key])
-        except (ValueError, TypeError):
-            raise ScenarioError(f"{dotted}: got {raw[key]!r}; accepts {sub.accepts}") from None
+        except (ValueError, TypeError, OverflowError, RecursionError):
+            raise ScenarioError(f"{dotted}: got {_shown(raw[key])}; accepts {sub.accepts}") \
+                from None
     return out
 
 
-def parse_value(text):
-    """A ``--set`` value: any TOML value (number, string, array, inline table) or a bare word."""
+def _shown(value: Any) -> str:
+    """Bounded one-line repr: a deeply nested or huge value must not make the message huge."""
+    try:
+        return checks.shown(value)
+    except RecursionError:
+        return "a value nested too deeply"
+
+
+def parse_value(text: str, key: str = "") -> Any:
+    """A ``--set`` value: any TOML value (number, string, array, inline table) or a bare word.
+
+    ``key`` names the key in the error raised for a value that cannot be parsed (nested too
+    deeply, an integer beyond Python's digit limit).
+
+    Examples
+    --------
+    >>> parse_value("[1, 2]"), parse_value("steps"), parse_value('"1"')
+    ([1, 2], 'steps', '1')
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        raise ScenarioError(f"--set {key}: value {_shown(text)} is nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer beyond Python's digit limit
+        raise ScenarioError(f"--set {key}: bad value {_shown(text)} ({exc})") from None
 
 
-def apply_override(raw, dotted, value):
+def apply_override(raw: dict[str, Any], dotted: str, value: Any) -> None:
     """Set ``raw[dotted]`` (creating tables) from a ``--set KEY=VALUE`` string value."""
     keys = dotted.split(".")
     if not all(keys):
@@ -320,22 +350,23 @@ def apply_override(raw, dotted, value):
         if not isinstance(nxt, dict):
             raise ScenarioError(f"--set {dotted}: '{key}' is a value, not a table")
         node = nxt
-    node[keys[-1]] = parse_value(value) if isinstance(value, str) else value
+    node[keys[-1]] = parse_value(value, dotted) if isinstance(value, str) else value
 
 
-def builtin_scenarios():
+def builtin_scenarios() -> dict[str, Path]:
     """Mapping name -> path of every built-in scenario."""
     _load_plugins()
-    out = {}
+    out: dict[str, Path] = {}
     for folder in _SCENARIO_DIRS:
         for path in sorted(folder.glob("*.toml")):
             out.setdefault(path.stem, path)
     return out
 
 
-def find_scenario(name_or_path):
+def find_scenario(name_or_path: str | Path) -> Path:
     """Path of a built-in scenario name or of a TOML file."""
     builtins = builtin_scenarios()
+    name_or_path = str(name_or_path)
     if name_or_path in builtins:
         return builtins[name_or_path]
     path = Path(name_or_path)
@@ -347,20 +378,30 @@ def find_scenario(name_or_path):
                         f"({', '.join(sorted(builtins))}) nor a .toml file")
 
 
-def load_scenario(name_or_path, overrides=()):
+Overrides = Iterable[tuple[str, Any]] | Mapping[str, Any]
+
+
+def load_scenario(name_or_path: str | Path, overrides: Overrides = ()) -> dict[str, Any]:
     """Read, override and validate a scenario.
 
     Parameters
     ----------
     name_or_path : str or Path
         Built-in name (``etpc list``) or TOML path.
-    overrides : sequence of (dotted key, value)
-        Applied before validation; string values are parsed as TOML values.
+    overrides : sequence of (dotted key, value), or a mapping dotted key -> value
+        Applied before validation; string values are parsed as TOML values (as ``--set``).
 
     Returns
     -------
     dict
         The validated scenario, every default filled in; ``scenario["name"]`` is set.
+        :class:`etpc.Scenario` is the typed form of the same thing.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file or the dotted key: a missing or unreadable file, a file that
+        is not UTF-8 TOML, nesting too deep, a bad or unknown key.
 
     Examples
     --------
@@ -368,26 +409,58 @@ def load_scenario(name_or_path, overrides=()):
     >>> s["trigger"]["sigma_u"], s["network"]["sc"]["delay"]["kind"]
     (0.1, 'uniform')
     """
-    path = find_scenario(str(name_or_path))
+    path = find_scenario(name_or_path)
+    return load_raw(read_toml(path), overrides, default_name=path.stem)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The table of a TOML file; every way it can fail is a :class:`ScenarioError` naming it."""
     try:
-        raw = tomllib.loads(path.read_text())
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not a UTF-8 text file (byte {exc.start}); a scenario is "
+                            "a TOML file") from None
+    return loads_toml(text, str(path))
+
+
+def loads_toml(text: str, where: str = "scenario") -> dict[str, Any]:
+    """Parse TOML text; errors are :class:`ScenarioError` naming ``where``."""
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
-    return load_raw(raw, overrides, default_name=path.stem)
+        raise ScenarioError(f"{where}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer beyond Python's digit limit
+        raise ScenarioError(f"{where}: not a usable TOML file ({exc})") from None
 
 
-def load_raw(raw, overrides=(), default_name="scenario"):
+def _pairs(overrides: Overrides) -> list[tuple[str, Any]]:
+    items = overrides.items() if isinstance(overrides, Mapping) else overrides
+    return [(str(key), value) for key, value in items]
+
+
+def load_raw(raw: Mapping[str, Any], overrides: Overrides = (),
+             default_name: str = "scenario") -> dict[str, Any]:
     """Validate an already-parsed scenario table (see :func:`load_scenario`)."""
     _load_plugins()
-    raw = copy.deepcopy(raw)
-    for key, value in overrides:
-        apply_override(raw, key, value)
-    scn = validate(raw)
+    try:
+        table = copy.deepcopy(dict(raw))
+    except RecursionError:
+        raise ScenarioError("scenario: arrays or tables nested too deeply") from None
+    for key, value in _pairs(overrides):
+        apply_override(table, key, value)
+    scn = validate(table)
     scn["name"] = scn["name"] or default_name
     return scn
 
 
-def schema_rows(spec=None, prefix=""):
+def schema_rows(spec: Spec | None = None,
+                prefix: str = "") -> Iterator[tuple[str, Any, str, str]]:
     """(dotted key, default, accepts, doc) for every key: the README table is made from it."""
     if spec is None:
         _load_plugins()
