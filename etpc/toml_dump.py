@@ -14,6 +14,8 @@ import json
 import math
 import os
 import re
+import tempfile
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +79,7 @@ def _table(table, path, lines):
         _table(val, sub_path, lines)
 
 
-def dumps(table):
+def dumps(table: dict[str, Any]) -> str:
     """TOML text of a nested dict.
 
     Parameters
@@ -116,15 +118,24 @@ def dumps(table):
     """
     if not isinstance(table, dict):
         raise TypeError(f"table: expected a dict, got {type(table).__name__}")
-    lines = []
+    lines: list[str] = []
     _table(table, [], lines)
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
-def write_toml(path, table, header=""):
-    """Write :func:`dumps` of ``table`` to ``path`` atomically; ``header`` lines become comments."""
+def write_toml(path: str | os.PathLike[str], table: dict[str, Any], header: str = "") -> None:
+    """Write :func:`dumps` of ``table`` to ``path`` atomically; ``header`` lines become comments.
+
+    The text goes to a temporary file created exclusively next to ``path``, which is then
+    renamed over it: a reader never sees half a file, and nothing is left on an error.
+    """
     text = "".join(f"# {line}\n" for line in header.splitlines()) + dumps(table)
-    tmp = f"{path}.part"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    path = os.fspath(path)
+    fd, tmp = tempfile.mkstemp(prefix=".", suffix=".part", dir=os.path.dirname(path) or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
