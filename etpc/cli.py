@@ -222,8 +222,7 @@ def build_parser():
     p.set_defaults(func=cmd_list)
     from . import sweep_cli
     sweep_cli.register(sub)
-    for module in plugins.modules("etpc.commands"):
-        module.register(sub)
+    plugins.register_commands(sub)
     return parser
 
 
@@ -233,6 +232,12 @@ def run_guarded(func, args):
         func(args)
     except CliError as exc:
         print(f"etpc: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:  # a command of an extra that is not installed
+        message = plugins.missing_extra(getattr(args, "command", None), exc)
+        if message is None:
+            raise
+        print(f"etpc: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("etpc: interrupted", file=sys.stderr)

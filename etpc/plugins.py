@@ -13,18 +13,31 @@ under ``[project.entry-points]``, and the core finds them with :mod:`importlib.m
 ``etpc.engines``
     a function ``simulate(scn, kind) -> SimResult`` that ``etpc sweep`` can run instead of the
     linear simulator, named by the entry point (``testbed`` for the MuJoCo test-bed).
+
+An entry point's name starts with the extra its code needs, when there is one: ``design``
+(the ``design`` extra), ``testbed.report`` (the ``testbed`` extra). A command that then fails
+on a missing third-party module gets one line, ``etpc design needs the design extra: pip
+install 'etpc[design]'`` (:func:`missing_extra`), instead of a traceback: a core-only install
+(``pip install etpc``) still lists every command.
 """
 
 from __future__ import annotations
 
+import argparse
+import re
 from collections.abc import Callable
 from importlib import metadata
 from types import ModuleType
 from typing import Any
 
-__all__ = ["GROUPS", "modules", "engine"]
+__all__ = ["GROUPS", "modules", "engine", "register_commands", "missing_extra",
+           "extra_installed"]
 
 GROUPS = ("etpc.commands", "etpc.schema", "etpc.engines")
+DISTRIBUTION = "etpc"
+
+#: command name -> extras its entry point declares (filled by :func:`register_commands`)
+_COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {}
 
 
 def _entry_points(group: str) -> list[metadata.EntryPoint]:
@@ -50,4 +63,67 @@ def engine(name: str) -> Callable[..., Any] | None:
                 return ep.load()
             except ModuleNotFoundError:
                 return None
+    return None
+
+
+def register_commands(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Let every ``etpc.commands`` module add its subcommands, remembering which extras each
+    subcommand's entry point declares (for :func:`missing_extra`)."""
+    for ep in _entry_points("etpc.commands"):
+        before = set(subparsers.choices)
+        ep.load().register(subparsers)
+        extra = ep.name.split(".")[0]
+        for name in set(subparsers.choices) - before:
+            _COMMAND_EXTRAS[name] = (extra,) if extra in _extras() else ()
+
+
+def _extras() -> list[str]:
+    """The extras of the installed etpc distribution (``design``, ``testbed``, ...)."""
+    try:
+        return metadata.metadata(DISTRIBUTION).get_all("Provides-Extra") or []
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return []
+
+
+def _requirements(extra: str) -> list[str]:
+    """Distribution names that ``etpc[extra]`` requires (from the installed metadata)."""
+    marker = re.compile(r"""extra\s*==\s*['"]([^'"]+)['"]""")
+    names = []
+    for req in metadata.requires(DISTRIBUTION) or []:
+        spec, _, env = req.partition(";")
+        found = marker.search(env)
+        if found and found.group(1) == extra:
+            match = re.match(r"[A-Za-z0-9][A-Za-z0-9._-]*", spec.strip())
+            if match and match.group(0) != DISTRIBUTION:
+                names.append(match.group(0))
+    return names
+
+
+def extra_installed(extra: str) -> bool:
+    """True when every distribution ``etpc[extra]`` requires is installed."""
+    for name in _requirements(extra):
+        try:
+            metadata.distribution(name)
+        except metadata.PackageNotFoundError:
+            return False
+    return True
+
+
+def missing_extra(command: str | None, exc: ModuleNotFoundError) -> str | None:
+    """The one-line message for ``exc`` raised by ``etpc COMMAND``, or None when it is not a
+    missing extra (``exc`` names a module of etpc itself, the command needs no extra, or the
+    extra is installed): the caller then lets ``exc`` propagate.
+
+    Examples
+    --------
+    >>> missing_extra("no-such-command", ModuleNotFoundError("x", name="cvxpy")) is None
+    True
+    """
+    missing = (exc.name or "").split(".")[0]
+    if command is None or not missing or missing == "etpc":
+        return None
+    for extra in _COMMAND_EXTRAS.get(command, ()):
+        if not extra_installed(extra):
+            return (f"etpc {command} needs the {extra} extra: pip install 'etpc[{extra}]' "
+                    f"(no module named {missing!r})")
     return None
