@@ -1,21 +1,9 @@
-"""Package hygiene: doctests of every design module, light imports for the CLI and schema."""
+"""Package hygiene: the design CLI and schema import no solver (doctests of every design
+module run in tests/test_doctests.py)."""
 
-import doctest
-import importlib
 import os
 import subprocess
 import sys
-
-import pytest
-
-MODULES = ["etpc.design.hinf", "etpc.design.interconnection", "etpc.design.lmi",
-           "etpc.design.theorem1", "etpc.design.gains", "etpc.design.signals", "etpc.design.ccl"]
-
-
-@pytest.mark.parametrize("name", MODULES)
-def test_doctests(name):
-    result = doctest.testmod(importlib.import_module(name))
-    assert result.failed == 0
 
 
 def test_cli_and_schema_do_not_import_cvxpy():
