@@ -66,7 +66,7 @@ def engine(name: str) -> Callable[..., Any] | None:
     return None
 
 
-def register_commands(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register_commands(subparsers: argparse._SubParsersAction) -> None:
     """Let every ``etpc.commands`` module add its subcommands, remembering which extras each
     subcommand's entry point declares (for :func:`missing_extra`)."""
     for ep in _entry_points("etpc.commands"):

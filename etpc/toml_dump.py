@@ -24,20 +24,20 @@ __all__ = ["dumps", "write_toml"]
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
-def _string(text):
+def _string(text: str) -> str:
     # JSON's escapes (\", \\, \n, \u00XX) are valid in a TOML basic string; other characters
     # stay as they are (JSON's surrogate pairs are not valid TOML), except DEL, which TOML
     # requires escaped.
     return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
 
 
-def _key(key):
+def _key(key: Any) -> str:
     if not isinstance(key, str):
         raise TypeError(f"TOML keys must be strings, got {key!r}")
     return key if _BARE_KEY.fullmatch(key) else _string(key)
 
 
-def _value(v):
+def _value(v: Any) -> str:
     """Inline TOML for one value (arrays and tables inline)."""
     if isinstance(v, np.ndarray):
         v = v.tolist()
@@ -63,7 +63,7 @@ def _value(v):
     raise TypeError(f"cannot write {type(v).__name__} as TOML: {v!r}")
 
 
-def _table(table, path, lines):
+def _table(table: dict[str, Any], path: list[str], lines: list[str]) -> None:
     subtables = []
     for key, val in table.items():
         if val is None:
