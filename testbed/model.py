@@ -8,9 +8,11 @@ so the file on disk stays the documented default.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
-__all__ = ["TestbedError", "MODELS_DIR", "model_path", "steps_per_sample", "compile_model"]
+__all__ = ["TestbedError", "MujocoWarning", "MODELS_DIR", "model_path", "steps_per_sample",
+           "compile_model", "route_mujoco_warnings"]
 
 # testbed/models is a link to the top-level models/ folder, so the MJCF is found the same way
 # from a clone, an editable install and a wheel (setuptools copies through the link).
@@ -21,6 +23,26 @@ class TestbedError(ValueError):
     """A test-bed setting or model that cannot be used; the message names it."""
 
     __test__ = False  # for pytest: the name starts with "Test" but this is not a test class
+
+
+class MujocoWarning(RuntimeWarning):
+    """A warning of the MuJoCo engine (e.g. an unstable simulation), issued through Python's
+    :mod:`warnings` instead of MuJoCo's ``MUJOCO_LOG.TXT`` in the current folder."""
+
+
+def _mujoco_warning(message: str) -> None:
+    warnings.warn(f"MuJoCo: {message}", MujocoWarning, stacklevel=2)
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to :mod:`warnings` (category :class:`MujocoWarning`).
+
+    Without a user handler MuJoCo appends each warning to ``MUJOCO_LOG.TXT`` in the current
+    folder, a file no command announces. The handler is global to the process (MuJoCo keeps
+    one), so installing it again is harmless; :func:`compile_model` does it.
+    """
+    import mujoco
+    mujoco.set_mju_user_warning(_mujoco_warning)
 
 
 def model_path(tb):
@@ -78,6 +100,7 @@ def compile_model(tb, Ts):
         or actuator the test-bed needs is missing, or the timestep does not divide ``Ts``.
     """
     import mujoco
+    route_mujoco_warnings()
     steps_per_sample(tb["physics_timestep"], Ts)
     path = model_path(tb)
     try:
