@@ -36,8 +36,11 @@ __all__ = ["GROUPS", "modules", "engine", "register_commands", "missing_extra",
 GROUPS = ("etpc.commands", "etpc.schema", "etpc.engines")
 DISTRIBUTION = "etpc"
 
-#: command name -> extras its entry point declares (filled by :func:`register_commands`)
-_COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {}
+#: command name -> (extra, hint) for :func:`missing_extra`; the core's own commands that need
+#: an extra are listed here, the plugins' ones are added by :func:`register_commands`.
+_COMMAND_EXTRAS: dict[str, tuple[str, str]] = {
+    "sweep": ("scale", "; or run in this process with --workers 0"),
+}
 
 
 def _entry_points(group: str) -> list[metadata.EntryPoint]:
@@ -73,8 +76,9 @@ def register_commands(subparsers: argparse._SubParsersAction) -> None:
         before = set(subparsers.choices)
         ep.load().register(subparsers)
         extra = ep.name.split(".")[0]
-        for name in set(subparsers.choices) - before:
-            _COMMAND_EXTRAS[name] = (extra,) if extra in _extras() else ()
+        if extra in _extras():
+            for name in set(subparsers.choices) - before:
+                _COMMAND_EXTRAS[name] = (extra, "")
 
 
 def _extras() -> list[str]:
@@ -122,8 +126,10 @@ def missing_extra(command: str | None, exc: ModuleNotFoundError) -> str | None:
     missing = (exc.name or "").split(".")[0]
     if command is None or not missing or missing == "etpc":
         return None
-    for extra in _COMMAND_EXTRAS.get(command, ()):
-        if not extra_installed(extra):
-            return (f"etpc {command} needs the {extra} extra: pip install 'etpc[{extra}]' "
-                    f"(no module named {missing!r})")
-    return None
+    if command not in _COMMAND_EXTRAS:
+        return None
+    extra, hint = _COMMAND_EXTRAS[command]
+    if extra_installed(extra):
+        return None
+    return (f"etpc {command} needs the {extra} extra: pip install 'etpc[{extra}]' "
+            f"(no module named {missing!r}){hint}")

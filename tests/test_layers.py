@@ -177,13 +177,18 @@ BLOCKER = textwrap.dedent("""
 @pytest.mark.parametrize("gone, argv, extra", [
     ("cvxpy,clarabel,cvxopt", ["design", "analyze", "example2"], "design"),
     ("mujoco", ["testbed", "experiment1", "--set", "run.duration=0.1"], "testbed"),
+    ("dask,distributed", ["sweep", "example2", "--grid", "trigger.sigma_u=0.1", "--seeds", "1",
+                          "--out", "{tmp}/sweep"], "scale"),
 ])
-def test_a_command_of_a_missing_extra_says_what_to_install(gone, argv, extra):
+def test_a_command_of_a_missing_extra_says_what_to_install(gone, argv, extra, tmp_path):
+    argv = [a.format(tmp=tmp_path) for a in argv]
     out = subprocess.run([sys.executable, "-c", BLOCKER, gone, *argv], capture_output=True,
-                         text=True, env=ENV)
+                         text=True, env=ENV, cwd=tmp_path)
     assert out.returncode == 2, out.stderr[-500:]
-    assert out.stderr == (f"etpc: error: etpc {argv[0]} needs the {extra} extra: pip install "
-                          f"'etpc[{extra}]' (no module named {gone.split(',')[0]!r})\n")
+    assert out.stderr.startswith(f"etpc: error: etpc {argv[0]} needs the {extra} extra: pip "
+                                 f"install 'etpc[{extra}]' (no module named "
+                                 f"{gone.split(',')[0]!r})")
+    assert out.stderr.count("\n") == 1
 
 
 def test_a_missing_module_that_is_no_extra_is_not_hidden():
