@@ -228,7 +228,7 @@ class Scenario:
         >>> Scenario.load("example2", [("run.duration", "2")]).run.duration
         2.0
         """
-        return cls.from_validated(_scn.load_scenario(name_or_path, overrides))
+        return cls._from_validated(_scn.load_scenario(name_or_path, overrides))
 
     @classmethod
     def loads(cls, text: str, overrides: Overrides = (), name: str = "scenario") -> Scenario:
@@ -239,10 +239,10 @@ class Scenario:
     def from_dict(cls, raw: Mapping[str, Any], overrides: Overrides = (),
                   name: str = "scenario") -> Scenario:
         """A scenario from a table as parsed from TOML (validated here)."""
-        return cls.from_validated(_scn.load_raw(raw, overrides, default_name=name))
+        return cls._from_validated(_scn.load_raw(raw, overrides, default_name=name))
 
     @classmethod
-    def from_validated(cls, scn: Mapping[str, Any]) -> Scenario:
+    def _from_validated(cls, scn: Mapping[str, Any]) -> Scenario:
         """Wrap a dict that :func:`etpc.scenario.load_scenario` returned (not re-validated)."""
         core = {key: section._from_table(scn[key]) for key, section in SECTIONS.items()}
         ext = {key: _freeze(value) for key, value in scn.items()

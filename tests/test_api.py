@@ -186,3 +186,44 @@ def test_readme_python_block_runs():
     runner.run(test)
     assert runner.summarize(verbose=False).attempted >= 5
     assert runner.failures == 0
+
+
+# --- etpc.checks: one rule each, messages naming what the caller calls the value ----------
+
+def test_checks_name_the_argument_or_the_key():
+    from etpc import checks
+    with pytest.raises(ValueError, match=r"^sigma: expected a finite number >= 0, got -0.1$"):
+        checks.sigma(-0.1, "sigma")
+    with pytest.raises(ValueError, match=r"^trigger.sigma_y: expected a finite number >= 0"):
+        checks.sigma(float("nan"), "trigger.sigma_y")
+    for bad in (True, "0.1", None, float("inf"), 10**400):
+        with pytest.raises(ValueError, match="^p: expected a finite number in \\[0, 1\\]"):
+            checks.probability(bad, "p")
+    assert checks.probability(np.float64(0.5), "p") == 0.5 and checks.whole(np.int64(3), "n") == 3
+    with pytest.raises(ValueError, match=r"^n: expected a whole number in \[1, 4\], got 5$"):
+        checks.whole(5, "n", 1, 4)
+    for bad in ([1], [1, 2, 3], [2, 1], [-1, 2], [0.5, 1], [True, 2], "12", 3):
+        with pytest.raises(ValueError, match="^bounds: expected two whole numbers"):
+            checks.delay_bounds(bad, "bounds")
+    assert checks.delay_bounds(np.array([1, 3]), "bounds") == (1, 3)
+    with pytest.raises(ValueError, match="^omega: expected a symmetric positive definite 2x2"):
+        checks.positive_definite([[1, 0], [0, 0]], "omega", 2)
+    with pytest.raises(ValueError, match="^K: expected shape 1x2, got 1x3$"):
+        checks.matrix([1, 2, 3], "K", 1, 2)
+    with pytest.raises(ValueError, match="^units: expected one of 'raw', 'deg', got 'rad'$"):
+        checks.choice("rad", "units", ("raw", "deg"))
+    with pytest.raises(ValueError, match="^flag: expected one of 1, 2, got True$"):
+        checks.choice(True, "flag", (1, 2))
+
+
+def test_a_callers_error_class_is_raised():
+    from etpc import checks
+    from etpc.model import ModelError
+    with pytest.raises(ModelError, match="^dt: expected a finite number > 0, got 0$"):
+        checks.number(0, "dt", 0.0, lo_open=True, error=ModelError)
+
+
+def test_long_values_are_abbreviated_in_messages():
+    with pytest.raises(ScenarioError) as info:
+        Scenario.load("example2", {"trigger.sigma_u": list(range(10000))})
+    assert len(str(info.value)) < 200 and "..." in str(info.value)
