@@ -37,10 +37,10 @@ def as_matrix(value: Any, name: str, rows: int | None = None,
 
     Examples
     --------
-    >>> as_matrix(2.0, "A").shape
-    (1, 1)
-    >>> as_matrix([1, 2], "K", rows=1).shape
-    (1, 2)
+    >>> as_matrix([[1, 0]], "Cs", cols=3)
+    Traceback (most recent call last):
+    ...
+    etpc.model.ModelError: Cs: expected shape *x3, got 1x2
     """
     return checks.matrix(value, name, rows, cols, error=ModelError)
 
