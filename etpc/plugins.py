@@ -13,6 +13,9 @@ under ``[project.entry-points]``, and the core finds them with :mod:`importlib.m
 ``etpc.engines``
     a function ``simulate(scn, kind) -> SimResult`` that ``etpc sweep`` can run instead of the
     linear simulator, named by the entry point (``testbed`` for the MuJoCo test-bed).
+``etpc.plants``
+    a function ``make_plant(scn) -> plant_sim`` (the :class:`etpc.simulate.LinearPlant`
+    interface) that ``etpc node plant --plant NAME`` puts on the real-time sample clock.
 """
 
 from __future__ import annotations
@@ -22,9 +25,9 @@ from importlib import metadata
 from types import ModuleType
 from typing import Any
 
-__all__ = ["GROUPS", "modules", "engine"]
+__all__ = ["GROUPS", "modules", "engine", "named"]
 
-GROUPS = ("etpc.commands", "etpc.schema", "etpc.engines")
+GROUPS = ("etpc.commands", "etpc.schema", "etpc.engines", "etpc.plants")
 
 
 def _entry_points(group: str) -> list[metadata.EntryPoint]:
@@ -44,7 +47,12 @@ def engine(name: str) -> Callable[..., Any] | None:
     An engine whose package is installed but whose optional dependencies are missing (MuJoCo
     for the test-bed) is also None, so the caller can say what to install.
     """
-    for ep in _entry_points("etpc.engines"):
+    return named("etpc.engines", name)
+
+
+def named(group: str, name: str) -> Callable[..., Any] | None:
+    """The object registered as ``name`` in ``group`` (None: none, or its imports fail)."""
+    for ep in _entry_points(group):
         if ep.name == name:
             try:
                 return ep.load()

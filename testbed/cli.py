@@ -47,6 +47,10 @@ def register(subparsers):
     p.add_argument("--snapshot", metavar="PATH.png", help="write the last frame as a PNG")
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default: out/<scenario>-<UTC time>)")
+    p.add_argument("--realtime", action="store_true", help="plant, controller and network "
+                   "shim as processes over UDP in wall-clock time, replayed offline after")
+    p.add_argument("--speed", type=float, default=1.0, metavar="F",
+                   help="--realtime: run the clock F times faster than real time")
     p.set_defaults(func=cmd_testbed)
 
 
@@ -125,6 +129,11 @@ def cmd_testbed(args):
     from .experiments import check_runs, run_experiment
     from .metrics import tracking_metrics
     scn = scenario_from_args(args)
+    if args.realtime:                    # the three nodes as child processes: etpc.realtime
+        from etpc.realtime.experiment import cmd_realtime
+
+        from .experiments import simulate_testbed
+        return cmd_realtime(args, scn, simulate_testbed, check=check_runs)
     for option, path, suffix in (("--video", args.video, ".mp4"), ("--snapshot", args.snapshot,
                                                                    ".png")):
         if path and (Path(path).suffix.lower() != suffix or not Path(path).parent.is_dir()):

@@ -248,6 +248,7 @@ class McapRecorder:
         self._planned = None
         self._t_last = 0.0
         self._interrupt = _HeldInterrupt()
+        self._extra = {}
 
     # -- observer interface -------------------------------------------------------------
     def on_start(self, plant_sim, controller, sc_link, ca_link, signals, **_):
@@ -297,6 +298,18 @@ class McapRecorder:
             self._interrupt.uninstall()
         self._interrupt.release()
 
+    # -- extra topics (e.g. etpc.realtime's wall-clock packet times) -----------------------
+    def add_topics(self, schemas):
+        """Register more topics ``{topic: JSON schema with a "title"}``; call before
+        ``on_start``."""
+        if self._writer is not None:
+            raise RuntimeError("McapRecorder.add_topics: the recording has already started")
+        self._extra.update(schemas)
+
+    def write(self, topic, log_time_ns, msg):
+        """Write one message on a topic of :meth:`add_topics` (between start and close)."""
+        self._emit(topic, int(log_time_ns), _clean(msg))
+
     # -- internals ----------------------------------------------------------------------
     def _close(self, result):
         if self._writer is None:
@@ -325,8 +338,8 @@ class McapRecorder:
         self._writer = Writer(self._file)
         self._writer.start(profile="", library=f"etpc {package_versions()['etpc']}")
         topics = [t for t in SCHEMAS if self._telemetry is not None or t not in _TELEMETRY]
-        for topic in topics:
-            schema = SCHEMAS[topic]
+        for topic in topics + list(self._extra):
+            schema = SCHEMAS.get(topic) or self._extra[topic]
             sid = self._writer.register_schema(schema["title"], "jsonschema",
                                                json.dumps(schema).encode())
             cid = self._writer.register_channel(topic, "json", sid)

@@ -1,0 +1,152 @@
+"""The controller node: :class:`etpc.controller.ETPController` on the plant's sample grid.
+
+It sends hello packets (every ``HELLO_PERIOD_S``) until the plant's start packet arrives; the
+start packet says how far away sample 0 is, which fixes the grid on this node's clock. At
+``CONTROLLER_PHASE`` of every sample k it does what :func:`etpc.simulate.closed_loop` does at
+k on the controller's side:
+
+1. take every sensor packet that has arrived with a timestamp up to k; the buffer keeps the
+   newest (Assumption 2) and the delay is measured from timestamps, d_k = k − T;
+2. :meth:`ETPController.step` (law (10), trigger (8)-(9), ESO (14) with the acknowledgement
+   the packet carries); if the trigger fired send a control packet (k, u_k); and in every
+   sample a heartbeat (k), which the shim passes at once, so that the actuator's watchdog hears
+   the controller even while control packets are delayed or the trigger is silent.
+
+It records each step's compute time and counts a deadline miss when its work ends more than
+``SLOT`` periods after its start. The applied inputs of (17) must come from acknowledgements
+(``controller.applied_inputs = "acknowledged"``): over a network only a simulator can know
+them.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import time
+
+import numpy as np
+
+from . import packets as pk
+from .node import CONTROLLER_PHASE, HELLO_PERIOD_S, SLOT, NodeConfig, StopFlag, \
+    epoch_from_start, send, write_report
+from .transport import NodeError, SampleClock, drain, is_loopback
+
+__all__ = ["run_controller_node"]
+
+
+def _handshake(cfg, validator, stop, counts):
+    """Send hellos until a start packet arrives; returns (epoch_ns, steps)."""
+    deadline = time.monotonic() + cfg.handshake_timeout
+    hello = pk.encode(pk.HELLO, 0, 0, key=cfg.key)
+    while not stop and time.monotonic() < deadline:
+        send(cfg.sock, cfg.peers[0], hello, counts)
+        ready, _, _ = select.select([cfg.sock], [], [], HELLO_PERIOD_S)
+        if not ready:
+            continue
+        for data, t in drain(cfg.sock):
+            pkt = validator.check(data)
+            if pkt is not None and pkt.kind == pk.START:
+                _, speed, steps = pkt.payload
+                if not math.isclose(speed, cfg.speed):
+                    raise NodeError(f"--speed: the plant runs at {speed:g}, this node at "
+                                    f"{cfg.speed:g}")
+                return epoch_from_start(pkt, t, is_loopback(cfg.peers[0][0])), int(steps)
+    raise NodeError(f"controller node: no start packet from the plant within "
+                    f"{cfg.handshake_timeout:g} s")
+
+
+def run_controller_node(parts, cfg: NodeConfig) -> dict:
+    """Run the controller side of one real-time run; returns the report's ``meta``.
+
+    Parameters
+    ----------
+    parts : etpc.runner.RunParts
+        Its ``controller`` must use ``applied_inputs = "acknowledged"``.
+    cfg : NodeConfig
+        ``peers[0]``: where control packets go (the shim).
+    """
+    controller = parts.controller
+    if controller.applied_inputs != "acknowledged":
+        raise NodeError("controller.applied_inputs: the controller node needs \"acknowledged\" "
+                        "(only a simulator knows the applied inputs of \"oracle\")")
+    plant = parts.plant
+    lengths = pk.payload_lengths(plant.p, plant.m)
+    back = max(100, 4 * (parts.sc_link.bounds[1] + 1))
+    validator = pk.Validator({kind: lengths[kind] for kind in (pk.SENSOR, pk.START, pk.STOP)},
+                             cfg.key, (0, 0))
+    stop = StopFlag()
+    counts = {"ca_sent": 0, "heartbeats": 0, "sc_disorder": 0, "send_errors": 0}
+    sock, peer, key = cfg.sock, cfg.peers[0], cfg.key
+    epoch, steps = _handshake(cfg, validator, stop, counts)
+    steps = min(steps, parts.signals.steps)
+    clock = SampleClock(epoch, plant.Ts, cfg.speed)
+    r_all = parts.signals.r
+    log = {"u_tilde": np.zeros((steps, plant.m)), "u": np.zeros((steps, plant.m)),
+           "ca_sent": np.zeros(steps, bool), "ca_send_ns": np.full(steps, -1, np.int64),
+           "d_sc": np.full(steps, -1, np.int64), "z_hat": np.zeros((steps, plant.n + plant.r)),
+           "compute_ns": np.zeros(steps, np.int64), "lateness_ns": np.zeros(steps, np.int64),
+           "miss": np.zeros(steps, bool)}
+    arrivals = []
+    pending = []
+    T, y_tilde, ack = None, None, None
+    stop_reason = stopped_by = None
+    k_done = 0
+    slot_ns = int(SLOT * clock.period_ns)
+    first = max(0, math.ceil(clock.sample_of(time.monotonic_ns(), CONTROLLER_PHASE)))
+    log["miss"][:first] = True          # joined late: those samples had no controller
+    for k in range(first, steps):
+        if stop:
+            stopped_by = f"{stop.reason} at sample {k}"
+            break
+        start = clock.at(k, CONTROLLER_PHASE)
+        log["lateness_ns"][k] = clock.wait_until(start)
+        validator.window = (k - back, k + 1)
+        ended = False
+        for data, t in drain(sock):
+            pkt = validator.check(data)
+            if pkt is None or pkt.kind == pk.START:
+                continue
+            if pkt.kind == pk.STOP:
+                ended = True
+                continue
+            pending.append((pkt, t))
+        if ended and not any(p.k <= k for p, _ in pending):
+            stop_reason = f"the plant stopped the run at sample {k}"
+            break
+        still = []
+        for pkt, t in pending:
+            if pkt.k > k:
+                still.append((pkt, t))
+                continue
+            arrivals.append((pkt.k, pkt.sent_ns, t, k))
+            if T is None or pkt.k > T:
+                T, y_tilde, ack = pkt.k, np.array(pkt.payload), (None if pkt.ack < 0
+                                                                   else pkt.ack)
+            else:
+                counts["sc_disorder"] += 1
+        pending = still
+        log["z_hat"][k] = controller.z_hat
+        t0 = time.monotonic_ns()
+        if T is None:
+            u_tilde, u, fired = controller.step(k, None, None, r_all[k])
+        else:
+            u_tilde, u, fired = controller.step(k, T, y_tilde, r_all[k], ack)
+        log["compute_ns"][k] = time.monotonic_ns() - t0
+        if fired:
+            log["ca_send_ns"][k] = send(sock, peer, pk.encode(pk.CONTROL, k, time.monotonic_ns(),
+                                                              u, key=key), counts)
+            counts["ca_sent"] += 1
+        # every sample, so that delayed control packets never leave the watchdog in silence
+        send(sock, peer, pk.encode(pk.HEARTBEAT, k, time.monotonic_ns(), key=key), counts)
+        counts["heartbeats"] += 1
+        log["u_tilde"][k], log["u"][k], log["ca_sent"][k] = u_tilde, u, fired
+        log["d_sc"][k] = -1 if T is None else k - T
+        log["miss"][k] = time.monotonic_ns() - start > slot_ns
+        k_done = k + 1
+    meta = {"role": "controller", "epoch_ns": epoch, "period_ns": clock.period_ns,
+            "steps": k_done, "first": first, "stop_reason": stop_reason,
+            "stopped_by": stopped_by, "counts": counts,
+            "dropped": validator.dropped, "accepted": validator.accepted}
+    write_report(cfg.report, meta, arrivals=np.array(arrivals, np.int64).reshape(-1, 4),
+                 **{key_: val[:k_done] for key_, val in log.items()})
+    return meta

@@ -1,0 +1,129 @@
+"""What the three nodes share: their configuration, stop flag, handshake constants, reports.
+
+Every node runs a bounded loop: it ends after the scenario's samples, on a stop packet, on
+SIGTERM/SIGINT (finishing the current sample), or when nothing arrives for
+``handshake_timeout`` before the run starts. At the end it writes its report (``--report``), an
+``.npz`` file of per-sample arrays plus one JSON string ``meta`` (counters and events), created
+exclusively and renamed into place.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .packets import REASONS
+
+__all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
+           "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
+           "drop_counts", "epoch_from_start"]
+
+# Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
+# SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
+# CA_PHASE before the boundary they are due at. Each node's work must end within SLOT periods
+# of its start, or the sample counts as a deadline miss.
+SC_PHASE = 0.25
+CONTROLLER_PHASE = 0.5
+CA_PHASE = -0.25
+SLOT = 0.25
+LEAD_S = 0.3
+HELLO_PERIOD_S = 0.02
+
+
+@dataclass
+class NodeConfig:
+    """Options of one node (the ``etpc node`` arguments)."""
+
+    sock: socket.socket
+    peers: list
+    key: bytes | None = None
+    speed: float = 1.0
+    report: Path | None = None
+    handshake_timeout: float = 20.0
+    extra: dict = field(default_factory=dict)
+
+
+class StopFlag:
+    """Set by SIGTERM or SIGINT; the node checks it once per sample."""
+
+    def __init__(self):
+        self.reason = None
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, self._set)
+        _die_with_parent()
+
+    def _set(self, signum, frame):
+        self.reason = signal.Signals(signum).name
+
+    def __bool__(self):
+        return self.reason is not None
+
+
+def _die_with_parent():
+    """Ask Linux to send SIGTERM when the parent dies, so that no node outlives its launcher."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)          # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def send(sock: socket.socket, addr, data: bytes, counts: dict) -> int:
+    """Send one datagram; returns its send time (ns), or -1 when the kernel refused it."""
+    t = time.monotonic_ns()
+    try:
+        sock.sendto(data, addr)
+    except OSError:
+        counts["send_errors"] = counts.get("send_errors", 0) + 1
+        return -1
+    return t
+
+
+def write_report(path: Path | None, meta: dict, **arrays) -> None:
+    """Write ``meta`` (JSON) and ``arrays`` to ``path`` (npz) atomically; no path: nothing."""
+    if path is None:
+        return
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_report(path: Path) -> tuple[dict, dict] | None:
+    """(meta, arrays) of a report, or None when the node wrote none."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if k != "meta"}
+        meta = json.loads(str(data["meta"]))
+    return meta, arrays
+
+
+def epoch_from_start(pkt, t_recv: int, shared_clock: bool) -> int:
+    """Sample 0 on this node's clock from a start packet (payload[0]: ns from its send).
+
+    On one host every node reads the same ``CLOCK_MONOTONIC``, so the plant's own send time is
+    exact; across hosts the clocks are unrelated and the arrival time stands in for it (the
+    grid then lags by the one-way latency).
+    """
+    return (pkt.sent_ns if shared_clock else t_recv) + int(pkt.payload[0])
+
+
+def drop_counts(*validators) -> dict:
+    """Dropped datagrams by reason, summed over ``validators``."""
+    return {r: sum(v.dropped[r] for v in validators) for r in REASONS}
