@@ -50,6 +50,8 @@ def register(subparsers) -> None:
     p.add_argument("--report", metavar="PATH.npz", help="write this node's logs and counters")
     p.add_argument("--timeout", type=float, default=20.0, metavar="S",
                    help="give up when the handshake has not happened after S seconds")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="run under SCHED_FIFO at priority N (1-99) when permitted; 0: no")
     p.add_argument("--drop-all", action="store_true",
                    help="shim: drop every packet of the run (fault injection)")
     p.add_argument("--fd", type=int, default=None, help=argparse.SUPPRESS)
@@ -99,9 +101,9 @@ def cmd_node(args) -> None:
         key = load_key(args.key) if args.key else None
         listen = parse_address(args.listen, "--listen") if args.listen else None
         peers = [parse_address(p, "--peer") for p in args.peer]
-        exposed = {"--peer": p for p in peers}
+        exposed = [("--peer", p) for p in peers]
         if listen is not None:
-            exposed["--listen"] = listen
+            exposed.append(("--listen", listen))
         check_exposure(exposed, key)
         if args.role == "plant":
             from .plant_node import watchdog_samples
@@ -110,8 +112,11 @@ def cmd_node(args) -> None:
         sock = open_socket(listen, args.fd)
     except (ScenarioError, NodeError, ValueError) as exc:
         raise CliError(str(exc)) from None
+    if not 0 <= args.rt_priority <= 99:
+        raise CliError(f"--rt-priority: expected 0..99, got {args.rt_priority}")
+    from .node import realtime_priority
     cfg = NodeConfig(sock, peers, key, args.speed, Path(args.report) if args.report else None,
-                     args.timeout)
+                     args.timeout, {"scheduler": realtime_priority(args.rt_priority)})
     try:
         if args.role == "plant":
             from .plant_node import run_plant_node

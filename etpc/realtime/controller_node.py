@@ -27,8 +27,16 @@ import time
 import numpy as np
 
 from . import packets as pk
-from .node import CONTROLLER_PHASE, HELLO_PERIOD_S, SLOT, NodeConfig, StopFlag, \
-    epoch_from_start, send, write_report
+from .node import (
+    CONTROLLER_PHASE,
+    HELLO_PERIOD_S,
+    SLOT,
+    NodeConfig,
+    StopFlag,
+    epoch_from_start,
+    send,
+    write_report,
+)
 from .transport import NodeError, SampleClock, drain, is_loopback
 
 __all__ = ["run_controller_node"]
@@ -146,6 +154,7 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
     meta = {"role": "controller", "epoch_ns": epoch, "period_ns": clock.period_ns,
             "steps": k_done, "first": first, "stop_reason": stop_reason,
             "stopped_by": stopped_by, "counts": counts,
+            "scheduler": cfg.extra.get("scheduler", "other"),
             "dropped": validator.dropped, "accepted": validator.accepted}
     write_report(cfg.report, meta, arrivals=np.array(arrivals, np.int64).reshape(-1, 4),
                  **{key_: val[:k_done] for key_, val in log.items()})

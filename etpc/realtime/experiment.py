@@ -93,8 +93,9 @@ def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = 
     write_toml(path, rt_scn, "scenario of a real-time run (etpc testbed --realtime)")
     interrupted = False
     try:
-        runs, events = launch(Launch(path, workdir, speed, watchdog, plant,
-                                     rt_scn["run"]["duration"], list(shim_args), on_started))
+        runs, events = launch(Launch(path, workdir, speed=speed, watchdog=watchdog, plant=plant,
+                                     duration=rt_scn["run"]["duration"],
+                                     shim_args=list(shim_args), on_started=on_started))
     except Interrupted as exc:
         runs, events, interrupted = exc.runs, exc.events, True
     pmeta, plog = _report(runs, "plant")
@@ -159,7 +160,9 @@ def realtime_block(speed, pmeta, plog, cmeta, clog, smeta, records, runs, events
         "watchdog_events": [e for e in pmeta["events"] if e["event"] == "watchdog"],
         "watchdog_samples": int(plog["watchdog"].sum()),
         "nodes": {role: {"status": r.status, "stopped_by_launcher": r.stopped_by_launcher,
-                         "report": r.report is not None} for role, r in runs.items()},
+                         "report": r.report is not None,
+                         "scheduler": r.report[0].get("scheduler") if r.report else None}
+                  for role, r in runs.items()},
         "events": events, "applied_inputs": "acknowledged",
         "replay_max_abs_diff": None, "replay_exact": False,
     }

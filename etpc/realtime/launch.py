@@ -27,6 +27,7 @@ __all__ = ["NodeRun", "Launch", "Interrupted", "launch", "STOP_GRACE_S", "ROLES"
 ROLES = ("shim", "controller", "plant")
 STOP_GRACE_S = 3.0
 STARTUP_S = 30.0
+RT_PRIORITY = 10              # SCHED_FIFO when permitted: see etpc.realtime.node
 
 
 @dataclass
@@ -60,6 +61,7 @@ class Launch:
     plant: str = "testbed"
     duration: float = 1.0
     shim_args: list = field(default_factory=list)
+    rt_priority: int = RT_PRIORITY
     on_started: object = None              # called with {role: Popen} (fault tests)
 
 
@@ -76,8 +78,9 @@ def launch(opts: Launch) -> tuple[dict, list]:
         After the nodes are stopped, when the launcher was interrupted (reports are kept).
     """
     socks = {role: open_socket() for role in ROLES}
-    addr = {role: "127.0.0.1:%d" % s.getsockname()[1] for role, s in socks.items()}
-    common = ["--speed", repr(opts.speed), "--timeout", repr(STARTUP_S)]
+    addr = {role: f"127.0.0.1:{s.getsockname()[1]}" for role, s in socks.items()}
+    common = ["--speed", repr(opts.speed), "--timeout", repr(STARTUP_S), "--rt-priority",
+              str(opts.rt_priority)]
     role_args = {"shim": ["--peer", addr["plant"], "--peer", addr["controller"],
                           *opts.shim_args],
                  "controller": ["--peer", addr["shim"]],
@@ -144,7 +147,7 @@ def _supervise(procs, opts, t0, events):
             rc = p.poll()
             if rc is not None and role not in ended:
                 ended[role] = (rc, now - t0)
-                if role != "plant" and (rc != 0 or "plant" not in ended):
+                if role != "plant" and rc != 0:
                     events.append({"t_wall": now - t0, "event": f"{role} node ended "
                                    f"({NodeRun(role, rc, None, '').status}) before the plant"})
                     failed_at = failed_at or now

@@ -24,7 +24,7 @@ from .packets import REASONS
 
 __all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
            "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
-           "drop_counts", "epoch_from_start"]
+           "drop_counts", "epoch_from_start", "realtime_priority"]
 
 # Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
 # SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
@@ -65,6 +65,21 @@ class StopFlag:
 
     def __bool__(self):
         return self.reason is not None
+
+
+def realtime_priority(priority: int) -> str:
+    """Ask for ``SCHED_FIFO`` at ``priority`` (0: leave the scheduler alone).
+
+    Returns the policy in force, ``"fifo"`` or ``"other"`` (not permitted, or not Linux):
+    busy-waiting at the default priority breaks down once every core is busy.
+    """
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return "other"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, ValueError):
+        return "other"
+    return "fifo"
 
 
 def _die_with_parent():

@@ -189,7 +189,9 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
     meta = {"role": "plant", "epoch_ns": epoch, "period_ns": clock.period_ns, "steps": k_done,
             "planned_steps": steps, "stop_reason": stop_reason,
             "stopped_by": stopped_by, "events": events,
-            "counts": counts, "dropped": validator.dropped, "accepted": validator.accepted,
+            "counts": counts,
+            "scheduler": cfg.extra.get("scheduler", "other"), "dropped": validator.dropped,
+            "accepted": validator.accepted,
             "watchdog_samples": silence}
     write_report(cfg.report, meta, arrivals=np.array(arrivals, np.int64).reshape(-1, 4),
                  **{key_: val[:k_done] for key_, val in log.items()})

@@ -54,7 +54,7 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
     links = (parts.sc_link, parts.ca_link)
     phases = (SC_PHASE, CA_PHASE)
     stop = StopFlag()
-    sock, key = cfg.sock, cfg.key
+    sock = cfg.sock
     plant_addr, ctrl_addr = cfg.peers
     counts = {"forwarded": 0, "dropped_by_model": 0, "dropped_all": 0, "send_errors": 0,
               "out_of_order": 0}
@@ -121,7 +121,9 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
             heapq.heappush(queue, (planned, seq, data, addr, len(records) - 1))
             seq += 1
     meta = {"role": "shim", "epoch_ns": None if clock is None else clock.epoch_ns,
-            "counts": counts, "dropped": validator.dropped, "accepted": validator.accepted,
+            "counts": counts,
+            "scheduler": cfg.extra.get("scheduler", "other"), "dropped": validator.dropped,
+            "accepted": validator.accepted,
             "stop_reason": None if not stop else f"stopped by {stop.reason}",
             "drop_all": drop_all}
     write_report(cfg.report, meta, records=np.array(records, np.int64).reshape(-1, 6))

@@ -52,9 +52,18 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def check_exposure(addresses: dict, key: bytes | None) -> None:
-    """Refuse any address beyond loopback (``{option: (host, port)}``) when there is no key."""
-    for option, (host, _) in addresses.items():
+def check_exposure(addresses, key: bytes | None) -> None:
+    """Refuse any address beyond loopback (``[(option, (host, port))]``) when there is no key.
+
+    Examples
+    --------
+    >>> try:
+    ...     check_exposure([("--peer", ("10.0.0.2", 9000))], None)
+    ... except NodeError as exc:
+    ...     print(str(exc)[:36])
+    --peer: 10.0.0.2 is beyond 127.0.0.1
+    """
+    for option, (host, _) in addresses:
         if not is_loopback(host) and key is None:
             raise NodeError(f"{option}: {host} is beyond 127.0.0.1; a node that leaves "
                             "loopback needs --key FILE (shared HMAC-SHA256 key)")
