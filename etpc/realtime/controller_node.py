@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import select
+import sys
 import time
 
 import numpy as np
@@ -59,7 +60,8 @@ def _handshake(cfg, validator, stop, counts):
                     raise NodeError(f"--speed: the plant runs at {speed:g}, this node at "
                                     f"{cfg.speed:g}")
                 return epoch_from_start(pkt, t, is_loopback(cfg.peers[0][0])), int(steps)
-    raise NodeError(f"controller node: no start packet from the plant within "
+    raise NodeError(f"controller node: stopped by {stop.reason} before the run started" if stop
+                    else f"controller node: no start packet from the plant within "
                     f"{cfg.handshake_timeout:g} s")
 
 
@@ -86,6 +88,7 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
     counts = {"ca_sent": 0, "heartbeats": 0, "sc_disorder": 0, "send_errors": 0}
     sock, peer, key = cfg.sock, cfg.peers[0], cfg.key
     epoch, steps = _handshake(cfg, validator, stop, counts)
+    print("etpc node controller: started", file=sys.stderr, flush=True)
     steps = min(steps, parts.signals.steps)
     clock = SampleClock(epoch, plant.Ts, cfg.speed)
     r_all = parts.signals.r

@@ -59,7 +59,8 @@ def _wait_hello(cfg, validator, stop):
                 pkt = validator.check(data)
                 if pkt is not None and pkt.kind == pk.HELLO:
                     return t
-    raise NodeError(f"plant node: no hello from the controller within "
+    raise NodeError(f"plant node: stopped by {stop.reason} before the run started" if stop
+                    else f"plant node: no hello from the controller within "
                     f"{cfg.handshake_timeout:g} s (is the shim running?)")
 
 
@@ -97,6 +98,8 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
                          key=key)
 
     send(sock, peer, start_packet(), counts)
+    print(f"etpc node plant: started; sample 0 in {LEAD_S * 1e3:.0f} ms, {steps} samples of "
+          f"{clock.period_ns / 1e6:g} ms", file=sys.stderr, flush=True)
     next_start = time.monotonic_ns() + int(HELLO_PERIOD_S * 1e9)
     while time.monotonic_ns() < epoch - clock.spin_ns - 2_000_000 and not stop:
         time.sleep(0.001)

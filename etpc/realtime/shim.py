@@ -13,7 +13,8 @@ samples at k.
 
 Heartbeats, hello, start and stop pass without delay or loss: they tell the plant that the
 controller node and the shim are alive, they carry no control. With ``drop_all`` every
-datagram of the run is dropped (the fault test of a dead network). Every packet's planned and
+datagram of the run is dropped, only the handshake and stop pass (the fault test of a dead
+network). Every packet's planned and
 actual release time is logged.
 """
 
@@ -103,7 +104,7 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
                     counts["out_of_order"] += 1
                     continue
                 last_k[pkt.kind] = pkt.k
-            if drop_all and clock is not None and pkt.kind != pk.STOP:
+            if drop_all and clock is not None and pkt.kind not in (pk.START, pk.STOP):
                 counts["dropped_all"] += 1
                 continue
             if pkt.kind not in _DATA:
