@@ -87,6 +87,8 @@ def cmd_node(args) -> None:
     from .transport import NodeError, check_exposure, open_socket, parse_address
     if not args.speed > 0 or args.speed > 1000:
         raise CliError(f"--speed: expected a number in (0, 1000], got {args.speed:g}")
+    if not 0 <= args.rt_priority <= 99:
+        raise CliError(f"--rt-priority: expected 0..99, got {args.rt_priority}")
     if not args.timeout > 0:
         raise CliError(f"--timeout: expected a number of seconds > 0, got {args.timeout:g}")
     wanted = 2 if args.role == "shim" else 1
@@ -112,21 +114,20 @@ def cmd_node(args) -> None:
         sock = open_socket(listen, args.fd)
     except (ScenarioError, NodeError, ValueError) as exc:
         raise CliError(str(exc)) from None
-    if not 0 <= args.rt_priority <= 99:
-        raise CliError(f"--rt-priority: expected 0..99, got {args.rt_priority}")
-    from .node import realtime_priority
+    from .node import no_gc_pauses, realtime_priority
     cfg = NodeConfig(sock, peers, key, args.speed, Path(args.report) if args.report else None,
                      args.timeout, {"scheduler": realtime_priority(args.rt_priority)})
+    from .controller_node import run_controller_node
+    from .plant_node import run_plant_node
+    from .shim import run_shim
     try:
-        if args.role == "plant":
-            from .plant_node import run_plant_node
-            meta = run_plant_node(parts, plant_sim, cfg, args.watchdog)
-        elif args.role == "controller":
-            from .controller_node import run_controller_node
-            meta = run_controller_node(parts, cfg)
-        else:
-            from .shim import run_shim
-            meta = run_shim(parts, cfg, args.drop_all)
+        with no_gc_pauses():
+            if args.role == "plant":
+                meta = run_plant_node(parts, plant_sim, cfg, args.watchdog)
+            elif args.role == "controller":
+                meta = run_controller_node(parts, cfg)
+            else:
+                meta = run_shim(parts, cfg, args.drop_all)
     except NodeError as exc:
         raise CliError(str(exc)) from None
     finally:

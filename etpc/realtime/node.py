@@ -9,6 +9,8 @@ exclusively and renamed into place.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import os
 import signal
@@ -24,7 +26,7 @@ from .packets import REASONS
 
 __all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
            "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
-           "drop_counts", "epoch_from_start", "realtime_priority"]
+           "drop_counts", "epoch_from_start", "realtime_priority", "no_gc_pauses"]
 
 # Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
 # SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
@@ -80,6 +82,23 @@ def realtime_priority(priority: int) -> str:
     except (OSError, ValueError):
         return "other"
     return "fifo"
+
+
+@contextlib.contextmanager
+def no_gc_pauses():
+    """Collect once, then keep the cyclic garbage collector out of the sample loop.
+
+    A collection of the oldest generation takes milliseconds, a quarter of a sample at 4x
+    speed; the loops allocate no reference cycles, so reference counting frees everything.
+    """
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.unfreeze()
 
 
 def _die_with_parent():
