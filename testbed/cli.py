@@ -134,6 +134,8 @@ def cmd_testbed(args):
 
         from .experiments import simulate_testbed
         return cmd_realtime(args, scn, simulate_testbed, check=check_runs)
+    if args.speed != 1.0:
+        raise CliError("--speed: applies to --realtime runs only")
     for option, path, suffix in (("--video", args.video, ".mp4"), ("--snapshot", args.snapshot,
                                                                    ".png")):
         if path and (Path(path).suffix.lower() != suffix or not Path(path).parent.is_dir()):

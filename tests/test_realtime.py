@@ -134,11 +134,14 @@ def test_killed_controller_trips_the_watchdog(tmp_path):
     assert block["nodes"]["controller"]["status"] == "killed by SIGKILL"
     assert any("controller node ended (killed by SIGKILL)" in e["event"]
                for e in block["events"])
-    k_kill = (killed["ns"] - pmeta["epoch_ns"]) / pmeta["period_ns"]
+    # the controller's last datagram, as the shim saw it, falls after the kill was asked for
+    last = run.runs["shim"].report[0]["last_from_controller_ns"]
+    assert last >= killed["ns"] - 2 * pmeta["period_ns"]
+    k_last = (last - pmeta["epoch_ns"]) / pmeta["period_ns"]
     first = block["watchdog_events"][0]["k"]
     silence = pmeta["watchdog_samples"]
     assert silence == 10
-    assert k_kill - 1 <= first <= k_kill + silence + 1
+    assert k_last < first <= k_last + silence + 1           # within 100 ms + one sample
     watch = run.result.log["u_applied"][first:]
     assert np.all(watch == 0) and len(watch) > 0
     assert run.result.summary["stop_reason"] is None            # roll stayed in its range

@@ -33,6 +33,7 @@ from .node import (
     HELLO_PERIOD_S,
     SLOT,
     NodeConfig,
+    SampleBuffer,
     StopFlag,
     epoch_from_start,
     send,
@@ -85,7 +86,7 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
     validator = pk.Validator({kind: lengths[kind] for kind in (pk.SENSOR, pk.START, pk.STOP)},
                              cfg.key, (0, 0))
     stop = StopFlag()
-    counts = {"ca_sent": 0, "heartbeats": 0, "sc_disorder": 0, "send_errors": 0}
+    counts = {"ca_sent": 0, "heartbeats": 0, "send_errors": 0}
     sock, peer, key = cfg.sock, cfg.peers[0], cfg.key
     epoch, steps = _handshake(cfg, validator, stop, counts)
     print("etpc node controller: started", file=sys.stderr, flush=True)
@@ -97,9 +98,7 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
            "d_sc": np.full(steps, -1, np.int64), "z_hat": np.zeros((steps, plant.n + plant.r)),
            "compute_ns": np.zeros(steps, np.int64), "lateness_ns": np.zeros(steps, np.int64),
            "miss": np.zeros(steps, bool)}
-    arrivals = []
-    pending = []
-    T, y_tilde, ack = None, None, None
+    buf = SampleBuffer()
     stop_reason = stopped_by = None
     k_done = 0
     slot_ns = int(SLOT * clock.period_ns)
@@ -120,28 +119,19 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
             if pkt.kind == pk.STOP:
                 ended = True
                 continue
-            pending.append((pkt, t))
-        if ended and not any(p.k <= k for p, _ in pending):
+            buf.offer(pkt, t)
+        if ended and not buf.due(k):
             stop_reason = f"the plant stopped the run at sample {k}"
             break
-        still = []
-        for pkt, t in pending:
-            if pkt.k > k:
-                still.append((pkt, t))
-                continue
-            arrivals.append((pkt.k, pkt.sent_ns, t, k))
-            if T is None or pkt.k > T:
-                T, y_tilde, ack = pkt.k, np.array(pkt.payload), (None if pkt.ack < 0
-                                                                   else pkt.ack)
-            else:
-                counts["sc_disorder"] += 1
-        pending = still
+        buf.take(k)
         log["z_hat"][k] = controller.z_hat
         t0 = time.monotonic_ns()
-        if T is None:
+        pkt = buf.packet
+        if pkt is None:
             u_tilde, u, fired = controller.step(k, None, None, r_all[k])
         else:
-            u_tilde, u, fired = controller.step(k, T, y_tilde, r_all[k], ack)
+            u_tilde, u, fired = controller.step(k, pkt.k, np.array(pkt.payload), r_all[k],
+                                                None if pkt.ack < 0 else pkt.ack)
         log["compute_ns"][k] = time.monotonic_ns() - t0
         if fired:
             log["ca_send_ns"][k] = send(sock, peer, pk.encode(pk.CONTROL, k, time.monotonic_ns(),
@@ -151,14 +141,15 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
         send(sock, peer, pk.encode(pk.HEARTBEAT, k, time.monotonic_ns(), key=key), counts)
         counts["heartbeats"] += 1
         log["u_tilde"][k], log["u"][k], log["ca_sent"][k] = u_tilde, u, fired
-        log["d_sc"][k] = -1 if T is None else k - T
+        log["d_sc"][k] = -1 if pkt is None else k - pkt.k
         log["miss"][k] = time.monotonic_ns() - start > slot_ns
         k_done = k + 1
+    counts["sc_disorder"] = buf.disorder
     meta = {"role": "controller", "epoch_ns": epoch, "period_ns": clock.period_ns,
             "steps": k_done, "first": first, "stop_reason": stop_reason,
             "stopped_by": stopped_by, "counts": counts,
             "scheduler": cfg.extra.get("scheduler", "other"),
             "dropped": validator.dropped, "accepted": validator.accepted}
-    write_report(cfg.report, meta, arrivals=np.array(arrivals, np.int64).reshape(-1, 4),
+    write_report(cfg.report, meta, arrivals=buf.arrival_array(),
                  **{key_: val[:k_done] for key_, val in log.items()})
     return meta

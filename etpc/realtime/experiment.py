@@ -120,7 +120,7 @@ def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = 
     trace_path = workdir / "trace.toml"
     write_toml(trace_path, trace_scn, "the delay and loss trace of a real-time run: "
                "`etpc testbed` on it replays the run offline")
-    result = tr.realtime_result(parts, trace_scn, plog, clog, pmeta["stop_reason"])
+    result = tr.realtime_result(parts, trace_scn, plog, clog, ca_sent, pmeta["stop_reason"])
     replay = None
     if engine is not None and not interrupted:
         replay = engine(load_scenario(trace_path), kind)
@@ -142,8 +142,8 @@ def realtime_block(speed, pmeta, plog, cmeta, clog, smeta, records, runs, events
     links = {"sc": tr.link_stats(plog["sc_sent"], clog["arrivals"] if clog is not None
                                  else _EMPTY, records, 0,
                                  cmeta["dropped"] if cmeta else empty),
-             "ca": tr.link_stats(clog["ca_sent"] if clog is not None else np.zeros(0, bool),
-                                 plog["arrivals"], records, 1, pmeta["dropped"])}
+             "ca": tr.link_stats(result.log["ca_sent"], plog["arrivals"], records, 1,
+                                 pmeta["dropped"])}
     block = {
         "speed": speed, "period_ms": pmeta["period_ns"] / 1e6, "samples": steps,
         "planned_samples": pmeta["planned_steps"],

@@ -26,7 +26,8 @@ from .packets import REASONS
 
 __all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
            "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
-           "drop_counts", "epoch_from_start", "realtime_priority", "no_gc_pauses"]
+           "drop_counts", "epoch_from_start", "realtime_priority", "no_gc_pauses",
+           "SampleBuffer"]
 
 # Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
 # SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
@@ -156,6 +157,60 @@ def epoch_from_start(pkt, t_recv: int, shared_clock: bool) -> int:
     grid then lags by the one-way latency).
     """
     return (pkt.sent_ns if shared_clock else t_recv) + int(pkt.payload[0])
+
+
+class SampleBuffer:
+    """A node's receiver buffer (Assumption 2) over datagrams read between its samples.
+
+    Packets are offered as they are read and taken at the node's sample k: those with
+    timestamps up to k are used (logged in :attr:`arrivals` as timestamp, send time, receive
+    time, k) and the newest wins, older ones count as disorder; a timestamp above k (a sender
+    ahead of a late receiver) waits for its sample, as offline it could not arrive earlier.
+
+    Examples
+    --------
+    >>> from etpc.realtime.packets import Packet
+    >>> buf = SampleBuffer()
+    >>> for k in (3, 2, 5):
+    ...     buf.offer(Packet(2, k, 0, -1, (float(k),)), 100 + k)
+    >>> buf.take(4); buf.timestamp, buf.disorder, len(buf.pending)
+    (3, 1, 1)
+    """
+
+    def __init__(self):
+        self.pending = []
+        self.arrivals = []
+        self.packet = None
+        self.disorder = 0
+
+    @property
+    def timestamp(self) -> int:
+        """Timestamp of the packet in use; −1 before the first."""
+        return -1 if self.packet is None else self.packet.k
+
+    def offer(self, pkt, t_recv: int) -> None:
+        self.pending.append((pkt, t_recv))
+
+    def due(self, k: int) -> bool:
+        """Whether a packet waits to be used at k."""
+        return any(pkt.k <= k for pkt, _ in self.pending)
+
+    def take(self, k: int) -> None:
+        """Use every pending packet with a timestamp up to k."""
+        still = []
+        for pkt, t in self.pending:
+            if pkt.k > k:
+                still.append((pkt, t))
+                continue
+            self.arrivals.append((pkt.k, pkt.sent_ns, t, k))
+            if pkt.k > self.timestamp:
+                self.packet = pkt
+            else:
+                self.disorder += 1
+        self.pending = still
+
+    def arrival_array(self) -> np.ndarray:
+        return np.array(self.arrivals, np.int64).reshape(-1, 4)
 
 
 def drop_counts(*validators) -> dict:

@@ -30,7 +30,16 @@ import time
 import numpy as np
 
 from . import packets as pk
-from .node import HELLO_PERIOD_S, LEAD_S, SLOT, NodeConfig, StopFlag, send, write_report
+from .node import (
+    HELLO_PERIOD_S,
+    LEAD_S,
+    SLOT,
+    NodeConfig,
+    SampleBuffer,
+    StopFlag,
+    send,
+    write_report,
+)
 from .transport import NodeError, SampleClock, drain
 
 __all__ = ["run_plant_node", "watchdog_samples"]
@@ -87,7 +96,7 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
                                                               pk.HELLO)}, cfg.key, (0, 0))
     stop = StopFlag()
     peer, key, sock = cfg.peers[0], cfg.key, cfg.sock
-    counts = {"sc_sent": 0, "heartbeats": 0, "ca_disorder": 0, "hellos": 0}
+    counts = {"sc_sent": 0, "heartbeats": 0, "hellos": 0}
     _wait_hello(cfg, validator, stop)
     epoch = time.monotonic_ns() + int(LEAD_S * 1e9)
     clock = SampleClock(epoch, plant.Ts, cfg.speed)
@@ -118,10 +127,8 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
            "ca_ts": np.full(steps, -1, np.int64), "watchdog": np.zeros(steps, bool),
            "lateness_ns": np.zeros(steps, np.int64), "work_ns": np.zeros(steps, np.int64),
            "miss": np.zeros(steps, bool)}
-    arrivals = []            # control packets accepted: (k, sent_ns, recv_ns, processed at)
+    buf = SampleBuffer()     # control packets
     events = []
-    pending = []
-    ca_ts, ca_payload = -1, np.zeros(plant.m)
     u_zero = np.zeros(plant.m)
     last_heard = 0
     stop_reason = stopped_by = None
@@ -138,7 +145,8 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
         y_held, fired = parts.sensor_trigger.update(y)
         if fired:
             log["sc_send_ns"][k] = send(sock, peer, pk.encode(pk.SENSOR, k, time.monotonic_ns(),
-                                                              y_held, ack=ca_ts, key=key), counts)
+                                                              y_held, ack=buf.timestamp,
+                                                              key=key), counts)
             counts["sc_sent"] += 1
         validator.window = (k - back, k + 1)
         for data, t in drain(sock):
@@ -151,20 +159,10 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
                 continue
             last_heard = k
             if pkt.kind == pk.CONTROL:
-                pending.append((pkt, t))
+                buf.offer(pkt, t)
             else:
                 counts["heartbeats"] += 1
-        still = []
-        for pkt, t in pending:
-            if pkt.k > k:
-                still.append((pkt, t))
-                continue
-            arrivals.append((pkt.k, pkt.sent_ns, t, k))
-            if pkt.k > ca_ts:
-                ca_ts, ca_payload = pkt.k, np.array(pkt.payload)
-            else:
-                counts["ca_disorder"] += 1
-        pending = still
+        buf.take(k)
         silent = k - last_heard >= silence
         if silent and (k == 0 or not log["watchdog"][k - 1]):
             events.append({"k": k, "t": k * plant.Ts, "event": "watchdog",
@@ -174,7 +172,8 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
                   "applying zero roll command", file=sys.stderr)
         elif not silent and k > 0 and log["watchdog"][k - 1]:
             events.append({"k": k, "t": k * plant.Ts, "event": "watchdog cleared"})
-        u_applied = u_zero if (silent or ca_ts < 0) else ca_payload
+        ca_ts = buf.timestamp
+        u_applied = u_zero if (silent or ca_ts < 0) else np.array(buf.packet.payload)
         log["watchdog"][k] = silent
         log["y"][k], log["y_s"][k], log["u_applied"][k] = y, y_s, u_applied
         log["sc_sent"][k], log["ca_ts"][k] = fired, ca_ts
@@ -189,6 +188,7 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
             break
     for _ in range(3):
         send(sock, peer, pk.encode(pk.STOP, k_done, time.monotonic_ns(), key=key), counts)
+    counts["ca_disorder"] = buf.disorder
     meta = {"role": "plant", "epoch_ns": epoch, "period_ns": clock.period_ns, "steps": k_done,
             "planned_steps": steps, "stop_reason": stop_reason,
             "stopped_by": stopped_by, "events": events,
@@ -196,6 +196,6 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
             "scheduler": cfg.extra.get("scheduler", "other"), "dropped": validator.dropped,
             "accepted": validator.accepted,
             "watchdog_samples": silence}
-    write_report(cfg.report, meta, arrivals=np.array(arrivals, np.int64).reshape(-1, 4),
+    write_report(cfg.report, meta, arrivals=buf.arrival_array(),
                  **{key_: val[:k_done] for key_, val in log.items()})
     return meta

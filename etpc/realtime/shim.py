@@ -65,6 +65,7 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
     queue = []           # (release_ns, seq, data, addr, record index or -1)
     records = []         # [link, k, recv_ns, planned_sample, planned_ns, released_ns]
     seq = 0
+    last_from_controller = -1
     stop_seen = False
     give_up = time.monotonic() + cfg.handshake_timeout
     while not stop:
@@ -94,6 +95,8 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
             if pkt is None:
                 continue
             addr = ctrl_addr if pkt.kind in _TO_CONTROLLER else plant_addr
+            if addr is plant_addr:
+                last_from_controller = t
             if pkt.kind == pk.START and clock is None:
                 clock = SampleClock(epoch_from_start(pkt, t, is_loopback(plant_addr[0])),
                                     plant.Ts, cfg.speed)
@@ -126,6 +129,6 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
             "scheduler": cfg.extra.get("scheduler", "other"), "dropped": validator.dropped,
             "accepted": validator.accepted,
             "stop_reason": None if not stop else f"stopped by {stop.reason}",
-            "drop_all": drop_all}
+            "drop_all": drop_all, "last_from_controller_ns": last_from_controller}
     write_report(cfg.report, meta, records=np.array(records, np.int64).reshape(-1, 6))
     return meta

@@ -101,11 +101,14 @@ def trace_scenario(rt_scn: dict, traces: dict, bounds: dict) -> dict:
     return out
 
 
-def realtime_result(parts, trace_scn, plant_log, ctrl_log, stop_reason) -> SimResult:
+def realtime_result(parts, trace_scn, plant_log, ctrl_log, ca_sent,
+                    stop_reason) -> SimResult:
     """The log and summary of the real-time run, in the shape of :func:`closed_loop`'s.
 
-    Samples the controller did not run (it died, or joined late) keep zeros and d = −1. The
-    links are those of the trace, fed the packets the nodes actually sent.
+    Samples the controller did not run (it died, or joined late) keep zeros and d = −1;
+    ``ca_sent`` says which samples sent a control packet (from the shim's log when the
+    controller left no report). The links are those of the trace, fed the packets the nodes
+    actually sent.
     """
     plant = parts.plant
     steps = len(plant_log["y"])
@@ -114,8 +117,11 @@ def realtime_result(parts, trace_scn, plant_log, ctrl_log, stop_reason) -> SimRe
     for key in ("y_s", "y", "u_applied", "sc_sent", "x"):
         log[key] = plant_log[key]
     log["d_ca"] = np.where(plant_log["ca_ts"] >= 0, log["k"] - plant_log["ca_ts"], -1)
+    log["ca_sent"] = np.zeros(steps, bool)
+    n = min(steps, len(ca_sent))
+    log["ca_sent"][:n] = ca_sent[:n]
     defaults = {"u_tilde": np.zeros((steps, plant.m)), "u": np.zeros((steps, plant.m)),
-                "ca_sent": np.zeros(steps, bool), "d_sc": np.full(steps, -1),
+                "d_sc": np.full(steps, -1),
                 "z_hat": np.zeros((steps, plant.n + plant.r))}
     for key, val in defaults.items():
         if ctrl_log is not None:
