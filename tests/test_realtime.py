@@ -141,7 +141,12 @@ def test_killed_controller_trips_the_watchdog(tmp_path):
     first = block["watchdog_events"][0]["k"]
     silence = pmeta["watchdog_samples"]
     assert silence == 10
-    assert k_last < first <= k_last + silence + 1           # within 100 ms + one sample
+    # and within one more sample (the shim's hop, under load) of the controller's last datagram
+    assert k_last < first <= k_last + silence + 2
+    # the actuator acts within 100 ms + one sample of the last datagram it heard
+    heard = block["watchdog_events"][0]["last_heard_ns"]
+    gap = (pmeta["epoch_ns"] + first * pmeta["period_ns"] - heard) / pmeta["period_ns"]
+    assert silence - 1 < gap <= silence + 1
     watch = run.result.log["u_applied"][first:]
     assert np.all(watch == 0) and len(watch) > 0
     assert run.result.summary["stop_reason"] is None            # roll stayed in its range

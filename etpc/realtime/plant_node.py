@@ -130,7 +130,7 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
     buf = SampleBuffer()     # control packets
     events = []
     u_zero = np.zeros(plant.m)
-    last_heard = 0
+    last_heard, last_heard_ns = 0, epoch
     stop_reason = stopped_by = None
     k_done = 0
     slot_ns = int(SLOT * clock.period_ns)
@@ -157,7 +157,7 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
                 counts["hellos"] += 1
                 send(sock, peer, start_packet(), counts)
                 continue
-            last_heard = k
+            last_heard, last_heard_ns = k, t
             if pkt.kind == pk.CONTROL:
                 buf.offer(pkt, t)
             else:
@@ -166,7 +166,7 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
         silent = k - last_heard >= silence
         if silent and (k == 0 or not log["watchdog"][k - 1]):
             events.append({"k": k, "t": k * plant.Ts, "event": "watchdog",
-                           "silence_samples": k - last_heard})
+                           "silence_samples": k - last_heard, "last_heard_ns": last_heard_ns})
             print(f"etpc node plant: watchdog: no datagram from the controller for "
                   f"{(k - last_heard) * plant.Ts * 1e3:.0f} ms at t = {k * plant.Ts:.2f} s; "
                   "applying zero roll command", file=sys.stderr)
