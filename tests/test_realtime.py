@@ -168,6 +168,29 @@ def test_shim_dropping_everything(tmp_path):
     assert np.any(log["z_hat"] != 0)
 
 
+def test_signed_run_on_the_linear_plant(tmp_path):
+    """--key end to end, with the core's linear plant: forged datagrams fail the HMAC check."""
+    from etpc.runner import simulate_scenario
+    key = tmp_path / "key"
+    key.write_bytes(b"k" * 32)
+    forged = pk.encode(pk.SENSOR, 1, 0, [0.0], key=b"not the key, but as long")
+
+    def forge(procs, addr):
+        if _wait_started(tmp_path, "controller"):
+            host, port = addr["controller"].rsplit(":", 1)
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                for _ in range(100):
+                    s.sendto(forged, (host, int(port)))
+
+    scn = load_scenario("example2", [("controller.kind", "proposed"), ("run.duration", "4")])
+    run = run_realtime(scn, "proposed", tmp_path, simulate_scenario, plant="linear",
+                       speed=SPEED, key=key, on_started=_in_background(forge))
+    block = run.result.summary["realtime"]
+    assert block["malformed"]["controller"]["hmac"] == 100
+    assert block["links"]["sc"]["delivered"] > 0 and block["links"]["ca"]["delivered"] > 0
+    assert block["replay_exact"] and block["watchdog_samples"] == 0
+
+
 def _processes_mentioning(text):
     found = []
     for pid in os.listdir("/proc"):

@@ -66,7 +66,7 @@ def _report(runs, role):
 
 def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = "testbed",
                  speed: float = 1.0, watchdog: float = 0.1, shim_args=(),
-                 on_started=None) -> RealtimeRun:
+                 on_started=None, key: Path | None = None) -> RealtimeRun:
     """Run ``kind`` of ``scn`` in real time and replay its trace offline with ``engine``.
 
     Parameters
@@ -86,6 +86,8 @@ def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = 
         Extra ``etpc node shim`` options (``--drop-all``).
     on_started : callable, optional
         Called with ``({role: Popen}, {role: "HOST:PORT"})`` once the nodes are started.
+    key : Path, optional
+        Shared HMAC-SHA256 key file: every datagram is signed and checked.
     """
     rt_scn = tr.realtime_scenario(scn, kind)
     parts = build_run(rt_scn, kind)
@@ -95,7 +97,8 @@ def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = 
     try:
         runs, events = launch(Launch(path, workdir, speed=speed, watchdog=watchdog, plant=plant,
                                      duration=rt_scn["run"]["duration"],
-                                     shim_args=list(shim_args), on_started=on_started))
+                                     shim_args=list(shim_args), on_started=on_started,
+                                     key=key))
     except Interrupted as exc:
         runs, events, interrupted = exc.runs, exc.events, True
     pmeta, plog = _report(runs, "plant")

@@ -62,6 +62,7 @@ class Launch:
     duration: float = 1.0
     shim_args: list = field(default_factory=list)
     rt_priority: int = RT_PRIORITY
+    key: Path | None = None                # shared HMAC key file for every node
     on_started: object = None              # called with {role: Popen} (fault tests)
 
 
@@ -80,7 +81,7 @@ def launch(opts: Launch) -> tuple[dict, list]:
     socks = {role: open_socket() for role in ROLES}
     addr = {role: f"127.0.0.1:{s.getsockname()[1]}" for role, s in socks.items()}
     common = ["--speed", repr(opts.speed), "--timeout", repr(STARTUP_S), "--rt-priority",
-              str(opts.rt_priority)]
+              str(opts.rt_priority), *(["--key", str(opts.key)] if opts.key else [])]
     role_args = {"shim": ["--peer", addr["plant"], "--peer", addr["controller"],
                           *opts.shim_args],
                  "controller": ["--peer", addr["shim"]],
