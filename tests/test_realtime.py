@@ -18,6 +18,7 @@ import pytest
 
 from etpc.realtime import packets as pk
 from etpc.realtime.experiment import run_realtime
+from etpc.realtime.trace import realtime_scenario
 from etpc.scenario import load_scenario
 
 pytest.importorskip("mujoco")
@@ -99,7 +100,8 @@ def test_run_under_a_flood_completes_and_replays_exactly(tmp_path):
                         sent[role] = sent.get(role, 0) + 1
                 time.sleep(0.004)
 
-    run = run_realtime(_scenario(6.0), "proposed", tmp_path, simulate_testbed, speed=SPEED,
+    scn = _scenario(6.0)
+    run = run_realtime(scn, "proposed", tmp_path, simulate_testbed, speed=SPEED,
                        on_started=_in_background(flood))
     block = run.result.summary["realtime"]
     assert sent == {role: 10_000 for role in kinds}
@@ -116,6 +118,10 @@ def test_run_under_a_flood_completes_and_replays_exactly(tmp_path):
     assert block["watchdog_samples"] == 0
     assert block["replay_max_abs_diff"] == 0.0 and block["replay_exact"]
     assert run.trace_path.is_file()
+    if block["links"]["sc"]["late"] == block["links"]["ca"]["late"] == 0:
+        # nothing late: the trace is the scenario's own draws, so the run is `etpc testbed`
+        offline = simulate_testbed(realtime_scenario(scn, "proposed"), "proposed")
+        assert np.array_equal(offline.log["y_s"], run.result.log["y_s"])
 
 
 def test_killed_controller_trips_the_watchdog(tmp_path):
