@@ -103,8 +103,10 @@ def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = 
         runs, events, interrupted = exc.runs, exc.events, True
     pmeta, plog = _report(runs, "plant")
     if pmeta is None:
-        last = runs["plant"].stderr.strip().splitlines()
-        raise RuntimeError(f"plant node ({runs['plant'].status}) wrote no report"
+        failed = sorted((r for r in runs.values() if r.returncode), key=lambda r: (
+            r.ended_at is None, r.ended_at or 0.0)) or [runs["plant"]]
+        last = failed[0].stderr.strip().splitlines()
+        raise RuntimeError(f"the run did not start: {failed[0].role} node ({failed[0].status})"
                            + (f": {last[-1]}" if last else ""))
     cmeta, clog = _report(runs, "controller")
     smeta, slog = _report(runs, "shim")
@@ -283,7 +285,7 @@ def format_block(block: dict, trace_path) -> str:
              f"  deadline misses  {block['deadline_misses']} (plant "
              f"{block['deadline_misses_plant']}, controller "
              f"{block['deadline_misses_controller']})",
-             f"  sample jitter    p50 {j['p50']:.1f} us, p99 {j['p99']:.1f} us, "
+             f"  sample jitter    p50 {j['p50']:.2f} us, p99 {j['p99']:.2f} us, "
              f"max {j['max']:.1f} us"]
     for name, s in block["links"].items():
         lines.append(f"  {name} packets       sent {s['sent']}, delivered {s['delivered']}, "
