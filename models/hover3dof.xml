@@ -25,37 +25,48 @@
   <default>
     <default class="hover3dof">
       <joint damping="0.002" frictionloss="0" armature="0"/>  <!-- pivot damping N*m*s/rad [ours] -->
-      <geom contype="0" conaffinity="0" group="2"/>  <!-- visual only: mass is in <inertial> -->
       <general dyntype="filterexact" dynprm="0.05" gaintype="fixed" gainprm="1" biastype="none"
         ctrlrange="-10 10"/>  <!-- time constant 0.05 s [ours]; +-10 V (paper, Section 7) -->
-      <default class="arm">
-        <geom type="capsule" size="0.008" material="aluminium"/>
-      </default>
-      <default class="motor">
-        <geom type="cylinder" size="0.018 0.025" material="motor"/>
-      </default>
-      <default class="propeller">
-        <geom type="cylinder" size="0.1 0.002" material="propeller"/>  <!-- 8 in propeller -->
+      <!-- every geom is drawn only: no mass (the moving mass is in <inertial>), no contact,
+           group 2 -->
+      <default class="visual">
+        <geom contype="0" conaffinity="0" group="2" mass="0" material="aluminium"/>
+        <default class="arm">
+          <geom type="capsule" size="0.008"/>
+        </default>
+        <default class="motor">
+          <geom type="cylinder" size="0.018 0.025" material="motor"/>
+        </default>
+        <default class="propeller">
+          <geom type="cylinder" size="0.1 0.002" material="propeller"/>  <!-- 8 in propeller -->
+        </default>
+        <!-- propeller shield: a ring of 16 wall segments around each propeller -->
+        <default class="shield">
+          <geom type="box" size="0.0025 0.0225 0.012" material="shield"/>
+        </default>
       </default>
     </default>
   </default>
 
   <asset>
-    <material name="aluminium" rgba="0.75 0.75 0.78 1"/>
-    <material name="motor" rgba="0.15 0.15 0.15 1"/>
-    <material name="propeller" rgba="0.1 0.1 0.1 1"/>
-    <material name="front" rgba="0.85 0.2 0.15 1"/>
-    <material name="base" rgba="0.2 0.25 0.3 1"/>
+    <material name="aluminium" rgba="0.78 0.79 0.82 1" specular="0.6" shininess="0.6"/>
+    <material name="motor" rgba="0.22 0.22 0.25 1" specular="0.5" shininess="0.5"/>
+    <material name="propeller" rgba="0.1 0.1 0.12 1" specular="0.4" shininess="0.5"/>
+    <material name="shield" rgba="0.2 0.33 0.6 1" specular="0.4" shininess="0.5"/>
+    <material name="front" rgba="0.85 0.2 0.15 1" specular="0.5" shininess="0.5"/>
+    <material name="base" rgba="0.18 0.22 0.28 1" specular="0.3" shininess="0.3"/>
   </asset>
 
   <worldbody>
-    <body name="base" childclass="hover3dof">
+    <body name="base" childclass="visual">
       <geom name="base_plate" type="box" size="0.2 0.2 0.02" pos="0 0 0.02" material="base"/>
       <geom name="post" type="cylinder" size="0.02 0.16" pos="0 0 0.19" material="aluminium"/>
       <body name="yaw_link" pos="0 0 0.4">  <!-- pivot 0.4 m above the floor [ours] -->
         <!-- the gimbal links carry a token mass: the published inertias are the frame's -->
         <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
         <joint name="yaw" axis="0 0 1"/>  <!-- unlimited: slip ring -->
+        <!-- video camera that turns with yaw (models/scene.xml's "front" stays fixed) -->
+        <camera name="tracking" pos="0.97 0 0.22" xyaxes="0 1 0 -0.34 0 0.94" fovy="45"/>
         <geom name="yaw_hub" type="cylinder" size="0.025 0.02" material="aluminium"/>
         <body name="pitch_link">
           <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
@@ -76,6 +87,26 @@
             <geom name="prop_back" class="propeller" pos="-0.197 0 0.05"/>
             <geom name="prop_left" class="propeller" pos="0 0.197 0.05"/>
             <geom name="prop_right" class="propeller" pos="0 -0.197 0.05"/>
+            <frame pos="0.197 0 0.05">
+              <replicate count="16" euler="0 0 0.3927" sep="_">
+                <geom name="shield_front" class="shield" pos="0.114 0 0"/>
+              </replicate>
+            </frame>
+            <frame pos="-0.197 0 0.05">
+              <replicate count="16" euler="0 0 0.3927" sep="_">
+                <geom name="shield_back" class="shield" pos="0.114 0 0"/>
+              </replicate>
+            </frame>
+            <frame pos="0 0.197 0.05">
+              <replicate count="16" euler="0 0 0.3927" sep="_">
+                <geom name="shield_left" class="shield" pos="0.114 0 0"/>
+              </replicate>
+            </frame>
+            <frame pos="0 -0.197 0.05">
+              <replicate count="16" euler="0 0 0.3927" sep="_">
+                <geom name="shield_right" class="shield" pos="0.114 0 0"/>
+              </replicate>
+            </frame>
             <!-- rotor axes at l = 0.197 m from the pivot (Quanser user manual) -->
             <site name="front" pos="0.197 0 0"/>
             <site name="back" pos="-0.197 0 0"/>

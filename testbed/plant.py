@@ -275,3 +275,9 @@ class HoverPlant:
         return {"motors": list(self._applied),
                 "joints": [float(qpos[self._qadr[j]]) if j in self._qadr else 0.0
                            for j in JOINTS]}
+
+    def scene(self):
+        """The Hover for Foxglove's 3-D panel (:func:`testbed.scene3d.hover_scene`): the
+        recorder writes it as ``/scene`` and the joint angles of :meth:`telemetry` as ``/tf``."""
+        from .scene3d import hover_scene
+        return hover_scene(self.model)

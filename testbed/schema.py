@@ -97,6 +97,11 @@ TESTBED_SECTION = {
                        "a number > 0"),
     "ghost": Field(_bool, True, "draw the set-point ghost in videos and snapshots",
                    "true or false"),
+    "video_camera": Field(_choice("front", "tracking"), "front",
+                          "camera of videos and snapshots: front (fixed, on the roll axis) or "
+                          "tracking (turns with yaw)", "\"front\" or \"tracking\""),
+    "video_inset": Field(_bool, True, "draw a strip chart of roll against set-point in videos "
+                         "and snapshots", "true or false"),
     "variants": Field(_variants, [], "runs of this scenario with overrides, reported by label",
                       "a list of tables {label = \"...\", <section> = {key = value, ...}} with "
                       "distinct labels"),

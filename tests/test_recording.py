@@ -70,7 +70,7 @@ def test_messages_are_time_ordered_with_a_sequence_per_channel(lossy_run):
     assert times == sorted(times)
     for topic in {m[0] for m in msgs}:
         seqs = [s for tp, _, s, _ in msgs if tp == topic]
-        assert seqs == list(range(len(seqs)))
+        assert seqs == list(range(1, len(seqs) + 1))  # MCAP sequences count from 1 here
     outputs = [(t, m) for tp, t, _, m in msgs if tp == "/plant/output"]
     assert [t for t, _ in outputs] == [round(k * scn["plant"]["Ts"] * 1e9)
                                        for k in range(result.summary["steps"])]

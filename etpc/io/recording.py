@@ -3,9 +3,18 @@
 :class:`McapRecorder` is an observer of :func:`etpc.simulate.closed_loop`: after each sample it
 writes one JSON message per signal topic, and one message per network packet as soon as the
 packet's fate is known (its arrival, or its loss, which the link decides at the send instant).
-Every channel has a JSON schema (:data:`SCHEMAS`, encoding ``jsonschema``), ``log_time`` and
-``publish_time`` are the simulation time in nanoseconds and each channel numbers its messages
-with its own ``sequence``. Non-finite numbers (a diverging run) are written as ``null``.
+Every numeric channel has a JSON schema (:data:`SCHEMAS`, encoding ``jsonschema``); ``log_time``
+and ``publish_time`` are the simulation time in nanoseconds and each channel numbers its
+messages with its own ``sequence`` (from 1). Non-finite numbers (a diverging run) are written as
+``null``. The file is written by the Foxglove SDK's MCAP writer (zstd chunks), which costs less
+per message than the ``mcap`` package's writer (``benchmarks/bench_recording.py``).
+
+A plant adapter with a ``scene()`` method (the test-bed's) adds Foxglove's well-known messages,
+so that the 3-D panel draws the run (:mod:`etpc.io.scene3d`): ``/scene``, one
+``foxglove.SceneUpdate`` at t = 0 with the model's shapes fixed to their frames, and ``/tf``, one
+``foxglove.FrameTransforms`` per sample that places every frame of the chain (for the Hover:
+base -> yaw -> pitch -> roll, and the set-point ghost ``setpoint`` turned to r_k). Both use the
+SDK's protobuf schemas; ``docs/foxglove-layout.json`` is a layout for these topics.
 
 Topics (``k``: sample index, ``t``: simulation time in s, in every per-sample message):
 
@@ -20,6 +29,7 @@ Topics (``k``: sample index, ``t``: simulation time in s, in every per-sample me
 ``/network/sc``, ``/ca``    one message per packet (see ``PACKET_SCHEMA``)
 ``/testbed/motors``         test-bed only: the four motor voltages after dead zone/saturation
 ``/testbed/joints``         test-bed only: joint positions
+``/tf``, ``/scene``         test-bed only: ``foxglove.FrameTransforms``, ``foxglove.SceneUpdate``
 ``/run/summary``            the run's summary (``etpc simulate --json``), once, at the end
 ==========================  ==============================================================
 
@@ -237,7 +247,9 @@ class McapRecorder:
         self._writer = None
         self._file = None
         self._channels = {}
-        self._seq = {}
+        self._context = None
+        self._scene3d = None
+        self._tf = None
         self._links = {}
         self._seen = {}
         self._pending = {}
@@ -255,6 +267,8 @@ class McapRecorder:
         self._seen = {topic: 0 for topic in self._links}
         self._pending = {topic: [] for topic in self._links}
         self._telemetry = getattr(plant_sim, "telemetry", None)
+        scene = getattr(plant_sim, "scene", None)
+        self._scene3d = scene() if callable(scene) else None
         self._n = controller.plant.n
         self._Cw = np.asarray(controller.plant.Cw)
         self._Ts = float(controller.plant.Ts)
@@ -283,10 +297,14 @@ class McapRecorder:
                                        "d_ca": int(log["d_ca"][k])}),
                 ("/disturbance", {"w": _vec(log["w"][k])})):
             self._emit(topic, ns, {"k": int(k), "t": t, **msg})
+        tele = None
         if self._telemetry is not None:
             tele = self._telemetry()
             for topic, (key, field) in _TELEMETRY.items():
                 self._emit(topic, ns, {"k": int(k), "t": t, field: _vec(tele[key])})
+        if self._tf is not None:
+            channel, builder = self._tf
+            channel.log(builder.message(ns, tele, log, k), log_time=ns)
         self._packets(k)
         self._interrupt.release()
 
@@ -311,7 +329,7 @@ class McapRecorder:
         summary.update(variant=self.kind, planned_steps=planned,
                        interrupted=summary["steps"] < planned and result.stop_reason is None)
         self._emit("/run/summary", ns, _clean(summary))
-        self._writer.finish()
+        self._writer.close()
         self._file.close()
         os.replace(self._part, self.path)
 
@@ -320,32 +338,34 @@ class McapRecorder:
         return self.path.with_name(self.path.name + ".part")
 
     def _open(self):
-        from mcap.writer import Writer
+        import foxglove
+        from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
         self._file = open(self._part, "wb")
-        self._writer = Writer(self._file)
-        self._writer.start(profile="", library=f"etpc {package_versions()['etpc']}")
+        # a context of its own: the SDK's default context is process-wide, and two recorders
+        # (or a recorder and a live server) must not share channels
+        self._context = ctx = foxglove.Context()
+        self._writer = foxglove.open_mcap(self._file, context=ctx)
         topics = [t for t in SCHEMAS if self._telemetry is not None or t not in _TELEMETRY]
         for topic in topics:
-            schema = SCHEMAS[topic]
-            sid = self._writer.register_schema(schema["title"], "jsonschema",
-                                               json.dumps(schema).encode())
-            cid = self._writer.register_channel(topic, "json", sid)
-            self._channels[topic] = cid
-            self._seq[cid] = 0
+            self._channels[topic] = foxglove.Channel(topic, schema=SCHEMAS[topic],
+                                                     message_encoding="json", context=ctx)
+        if self._scene3d is not None:
+            from .scene3d import TransformBuilder, scene_update
+            self._tf = (FrameTransformsChannel("/tf", context=ctx),
+                        TransformBuilder(self._scene3d.frames))
+            SceneUpdateChannel("/scene", context=ctx).log(scene_update(self._scene3d),
+                                                          log_time=0)
         scn = self.scenario
-        self._writer.add_metadata("scenario", {"name": str(scn.get("name")),
-                                               "toml": toml_dumps(scn)})
-        self._writer.add_metadata("run", {
+        self._writer.write_metadata("scenario", {"name": str(scn.get("name")),
+                                                 "toml": toml_dumps(scn)})
+        self._writer.write_metadata("run", {
             "variant": self.kind, "seed": str(scn["run"]["seed"]),
             "Ts": repr(float(scn["plant"]["Ts"])),
             "planned_steps": str(self._planned) if self._planned is not None else ""})
-        self._writer.add_metadata("versions", package_versions())
+        self._writer.write_metadata("versions", package_versions())
 
     def _emit(self, topic, ns, msg):
-        cid = self._channels[topic]
-        self._writer.add_message(cid, log_time=ns, publish_time=ns, sequence=self._seq[cid],
-                                 data=_encode(msg).encode())
-        self._seq[cid] += 1
+        self._channels[topic].log(_encode(msg).encode(), log_time=ns)
 
     def _packets(self, k):
         """Emit every packet whose fate is known at k: lost when sent, or arrived by k."""
@@ -385,9 +405,11 @@ class Recording:
     metadata : dict
         Metadata record name -> {key: value} (``scenario``, ``run``, ``versions``).
     messages : dict
-        Topic -> list of decoded messages, in log-time order.
+        Topic -> list of messages in log-time order: decoded JSON, or the encoded bytes of
+        the other encodings (protobuf ``/tf`` and ``/scene``).
     schemas : dict
-        Topic -> (schema encoding, decoded JSON schema).
+        Topic -> (schema encoding, decoded JSON schema, or the schema's bytes: for
+        ``protobuf``, a ``FileDescriptorSet``).
     """
 
     path: Path
@@ -463,8 +485,11 @@ def read_recording(path, topics=None):
                 if channel.topic not in schemas:
                     schemas[channel.topic] = (
                         schema.encoding if schema else "",
-                        json.loads(schema.data) if schema and schema.data else None)
-                messages.setdefault(channel.topic, []).append(json.loads(message.data))
+                        None if not (schema and schema.data) else json.loads(schema.data)
+                        if schema.encoding == "jsonschema" else schema.data)
+                messages.setdefault(channel.topic, []).append(
+                    json.loads(message.data) if channel.message_encoding == "json"
+                    else message.data)
     except OSError as exc:
         raise ValueError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except Exception as exc:  # the mcap reader raises several types for a damaged file
