@@ -88,9 +88,10 @@ class Figure:
     notes: str = ""
 
 
-def _sigma_runs(scenario):
+def _sigma_runs(scenario, extra=()):
     return tuple(Run(_sigma_label(su, sy), scenario, "proposed",
-                     (("trigger.sigma_u", su), ("trigger.sigma_y", sy))) for su, sy in SIGMA_PAIRS)
+                     (("trigger.sigma_u", su), ("trigger.sigma_y", sy), *extra))
+                 for su, sy in SIGMA_PAIRS)
 
 
 def _comparison_runs(scenario):
@@ -98,7 +99,7 @@ def _comparison_runs(scenario):
             Run("proposed", scenario, "proposed"))
 
 
-def _figures(experiment):
+def _figures(experiment1, experiment2):
     return (
         Figure("fig4", "Fig. 4 / Table 1", "Example 1, d_SC = d_CA = 2: settings (34) and (35)",
                (Run("(34)", "example1", "proposed"),
@@ -112,13 +113,15 @@ def _figures(experiment):
         Figure("fig7", "Fig. 7 / Table 4", "Example 2, proposed, three (σu, σy)",
                _sigma_runs("example2"), "Table 4"),
         Figure("fig9", "Fig. 9", "Experiment 1 (MuJoCo test-bed)",
-               _comparison_runs(experiment), None, testbed=True),
+               _comparison_runs(experiment1), None, testbed=True),
+        # one (σu, σy) per run: experiment2's own variants list the same pairs
         Figure("fig10", "Fig. 10 / Table 5", "Experiment 2 (MuJoCo test-bed), three (σu, σy)",
-               _sigma_runs(experiment), "Table 5", testbed=True),
+               _sigma_runs(experiment2, (("testbed.variants", []),)), "Table 5",
+               testbed=True),
     )
 
 
-FIGURES = _figures("experiment1")
+FIGURES = _figures("experiment1", "experiment2")
 
 
 def load_run_scenario(run, user_overrides=()):
@@ -205,7 +208,8 @@ def _report(done_list, overrides):
 
 
 def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
-                 experiment_scenario="experiment1", include_testbed=True):
+                 experiment_scenarios=("experiment1", "experiment2"), include_testbed=True,
+                 dpi=None):
     """Run every figure's scenarios, write the PNGs, ``report.md`` and ``summaries.json``.
 
     Parameters
@@ -220,17 +224,19 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
     experiment_runner : callable, optional
         ``run_experiment(scn) -> {label: SimResult}`` for Figs. 9-10 and Table 5; default
         ``testbed.experiments.run_experiment`` when importable.
-    experiment_scenario : str
-        Scenario of the test-bed figures.
+    experiment_scenarios : (str, str)
+        Scenarios of Fig. 9 and of Fig. 10 / Table 5.
     include_testbed : bool
         False: skip Figs. 9-10 and Table 5 (linear simulations only).
+    dpi : int, optional
+        PNG resolution (default :data:`etpc.io.figures.DEFAULT_DPI`).
 
     Returns
     -------
     dict
         Figure name -> {"paper", "png", "table", "skipped", "runs": {label: summary}}.
     """
-    from etpc.io.figures import display_units, plot_traces, trace_from_result
+    from etpc.io.figures import DEFAULT_DPI, plot_traces, signal_units, trace_from_result
     from etpc.io.progress import progress_bar
     from etpc.scenario import ScenarioError
     out = Path(out_dir)
@@ -239,7 +245,7 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
     runner = None
     if include_testbed:
         runner = experiment_runner if experiment_runner is not None else _experiment_runner()
-    figures = _figures(experiment_scenario)
+    figures = _figures(*experiment_scenarios)
     done_list = []
     total = sum(len(f.runs) for f in figures if runner is not None or not f.testbed)
     with progress_bar(total, "figures", quiet, unit="run") as bar:
@@ -265,8 +271,9 @@ def make_figures(out_dir, overrides=(), quiet=False, experiment_runner=None,
                 done.summaries[run.label] = result.summary
                 traces.append(trace_from_result(run.label, result))
                 bar.update(1)
+            units = signal_units(scenarios[0])
             plot_traces(traces, out / f"{fig.name}.png", f"{fig.paper}: {fig.title}",
-                        *display_units(scenarios[0]))
+                        units["y_scale"], units["y"], units["u"], dpi or DEFAULT_DPI)
     _write_atomic(out / "report.md", _report(done_list, overrides))
     summary = {d.figure.name: {"paper": d.figure.paper, "table": d.figure.table,
                                "png": None if d.skipped else f"{d.figure.name}.png",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from etpc.io.figures import register_input_unit
 from etpc.scenario import (
     Field,
     _bool,
@@ -108,4 +109,5 @@ TESTBED_SECTION = {
 }
 
 register_section("testbed", TESTBED_SECTION)
+register_input_unit("testbed", "V")      # the command u is a voltage (motor differential)
 register_scenario_dir(SCENARIO_DIR)

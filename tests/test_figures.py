@@ -82,7 +82,8 @@ def test_testbed_figures_use_the_experiment_runner(tmp_path):
         return {k: simulate_scenario(scn, k) for k in scn["controller"]["kind"]}
 
     result = make_figures(tmp_path, [("run.duration", "1")], quiet=True,
-                          experiment_runner=fake_run_experiment, experiment_scenario="example2")
+                          experiment_runner=fake_run_experiment,
+                          experiment_scenarios=("example2", "example2"))
     assert result["fig9"]["skipped"] is None and result["fig10"]["skipped"] is None
     assert (tmp_path / "fig10.png").exists()
     assert seen[:3] == [(["delayfree"], 0.01), (["nocomp"], 0.01), (["proposed"], 0.01)]
@@ -93,7 +94,7 @@ def test_testbed_figures_use_the_experiment_runner(tmp_path):
 def test_missing_testbed_scenario_is_a_note_not_a_crash(tmp_path):
     result = make_figures(tmp_path, [("run.duration", "0.5")], quiet=True,
                           experiment_runner=lambda scn: {},
-                          experiment_scenario="no-such-experiment")
+                          experiment_scenarios=("no-such-experiment",) * 2)
     assert re.search("not available", result["fig9"]["skipped"])
     assert "not available" in (tmp_path / "report.md").read_text()
 

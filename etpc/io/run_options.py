@@ -7,8 +7,9 @@ of each controller kind:
 
 * ``--mcap PATH.mcap``: :class:`~etpc.io.recording.McapRecorder`; a scenario with several
   kinds writes one file per kind, ``PATH-KIND.mcap`` (as ``--log`` does for CSV);
-* ``--plot PATH.png``: one figure with every kind in the paper's layout, drawn once the last
-  kind has run (or when a run is interrupted, with the kinds run so far);
+* ``--plot PATH.png|.pdf|.svg``: one figure with every kind in the paper's layout, drawn once
+  the last kind has run (or when a run is interrupted, with the kinds run so far), in the
+  extension's format at ``--dpi``; another extension is refused while parsing the arguments;
 * a progress bar per run on a terminal, unless ``--quiet``.
 
 This module is light: recording and plotting import mcap and matplotlib when a run starts.
@@ -16,19 +17,48 @@ This module is light: recording and plotting import mcap and matplotlib when a r
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
-__all__ = ["add_run_output_args", "observers_for", "PlotObserver"]
+__all__ = ["add_run_output_args", "add_dpi_arg", "figure_path", "observers_for", "PlotObserver"]
 
 
 def add_run_output_args(parser):
     """Add ``--mcap``, ``--plot``, ``--quiet`` to ``parser`` and set ``observers_for``."""
     parser.add_argument("--mcap", metavar="PATH.mcap",
                         help="record the run (Foxglove); several kinds: PATH-KIND.mcap each")
-    parser.add_argument("--plot", metavar="PATH.png",
-                        help="plot output, control action and transmissions of every kind")
+    parser.add_argument("--plot", metavar="PATH.png", type=figure_path,
+                        help="plot output, control action and transmissions of every kind "
+                             "(.png, .pdf or .svg)")
+    add_dpi_arg(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(observers_for=observers_for)
+
+
+def figure_path(value):
+    """argparse ``type`` of a figure option: the path, or one line naming the formats."""
+    from .figures import check_figure_path
+    try:
+        return str(check_figure_path(value, "expected"))
+    except ValueError as exc:       # argparse prefixes "argument --plot:"
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("expected: ")) from None
+
+
+def _dpi(value):
+    try:
+        dpi = int(value)
+    except ValueError:
+        dpi = 0
+    if dpi < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value!r}")
+    return dpi
+
+
+def add_dpi_arg(parser):
+    """Add ``--dpi`` (PNG resolution of ``--plot``) to ``parser``."""
+    from .figures import DEFAULT_DPI
+    parser.add_argument("--dpi", type=_dpi, default=DEFAULT_DPI,
+                        help=f"resolution of a PNG figure, dots per inch (default {DEFAULT_DPI})")
 
 
 def _checked_output(path, option):
@@ -63,7 +93,8 @@ def observers_for(scn, kind, args):
     if plot:
         collector = getattr(args, "plot_observer", None)
         if collector is None or collector.scenario is not scn:
-            collector = PlotObserver(_checked_output(plot, "--plot"), scn)
+            collector = PlotObserver(_checked_output(plot, "--plot"), scn,
+                                     getattr(args, "dpi", None))
             args.plot_observer = collector
         out.append(collector)
     mcap = getattr(args, "mcap", None)
@@ -85,12 +116,16 @@ class PlotObserver:
     Parameters
     ----------
     path : Path
-        Output PNG.
+        Output figure (.png, .pdf or .svg).
     scenario : dict
+    dpi : int, optional
+        PNG resolution (default :data:`etpc.io.figures.DEFAULT_DPI`).
     """
 
-    def __init__(self, path, scenario):
+    def __init__(self, path, scenario, dpi=None):
+        from .figures import DEFAULT_DPI
         self.path = Path(path)
+        self.dpi = dpi or DEFAULT_DPI
         self.scenario = scenario
         self.kinds = list(scenario["controller"]["kind"])
         self.traces = {}
@@ -103,11 +138,11 @@ class PlotObserver:
         pass
 
     def on_close(self, result):
-        from .figures import display_units, plot_traces, trace_from_result
+        from .figures import plot_traces, signal_units, trace_from_result
         self.traces[result.kind] = trace_from_result(result.kind, result)
         interrupted = (self._planned is not None and result.summary["steps"] < self._planned
                        and result.stop_reason is None)
         if interrupted or set(self.kinds) <= set(self.traces):
-            scale, unit = display_units(self.scenario)
+            units = signal_units(self.scenario)
             plot_traces(self.traces.values(), self.path, f"scenario {self.scenario['name']}",
-                        scale, unit)
+                        units["y_scale"], units["y"], units["u"], self.dpi)

@@ -197,8 +197,13 @@ class TransformBuilder:
     """
 
     def __init__(self, frames: Sequence[Frame]):
-        from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp
-        from foxglove.messages import Vector3
+        from foxglove.messages import (
+            FrameTransform,
+            FrameTransforms,
+            Quaternion,
+            Timestamp,
+            Vector3,
+        )
         self._types = FrameTransform, FrameTransforms, Quaternion, Timestamp
         self._frames = [(f, Vector3(x=f.translation[0], y=f.translation[1], z=f.translation[2]))
                         for f in frames]
