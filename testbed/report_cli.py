@@ -7,8 +7,9 @@ Examples
 --------
 ``etpc simulate example2 --mcap run.mcap`` writes ``run-delayfree.mcap``, ``run-nocomp.mcap``
 and ``run-proposed.mcap``; ``etpc report run-*.mcap --plot run.pdf`` prints one row per file,
-grouped by the scenario each file's own metadata names, and draws them in one figure. ``etpc figures --out figures`` writes
-``figures/report.md`` with Figs. 4-7 (9, 10 with the test-bed) and Tables 1-5.
+grouped by the scenario each file's own metadata names, and draws them in one figure.
+``etpc figures --out figures`` writes ``figures/report.md`` with Figs. 4-7 (9, 10 with the
+test-bed) and Tables 1-5.
 """
 
 from __future__ import annotations
