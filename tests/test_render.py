@@ -14,8 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from etpc.cli import main
-
 pytest.importorskip("mujoco")
 ROOT = Path(__file__).resolve().parents[1]
 
