@@ -192,6 +192,8 @@ SCHEMA = {
                     "a matrix"),
         "Cw": Field(_optional_matrix, None, "exosystem C_w (q x r); default I_q", "a matrix"),
         "x0": Field(_optional_matrix, None, "initial plant state; default zeros", "a vector"),
+        "input_units": Field(_string, "", "unit of the control action u (and of w), shown on "
+                             "plot axes and in CSV headers; empty: dimensionless", "a string"),
     },
     "controller": {
         "kind": Field(_kinds, ["proposed"], "controller kind, or a list of kinds to compare",

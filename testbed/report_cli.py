@@ -93,7 +93,6 @@ def cmd_report(args):
     from etpc.cli import CliError, print_json, runs_json, summary_table
     from etpc.io.recording import read_recording
 
-    from . import schema  # noqa: F401  (registers the test-bed's units for its recordings)
     recordings = []
     for path in args.files:
         try:

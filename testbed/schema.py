@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from etpc.io.figures import register_input_unit
 from etpc.scenario import (
     Field,
     _bool,
@@ -109,5 +108,4 @@ TESTBED_SECTION = {
 }
 
 register_section("testbed", TESTBED_SECTION)
-register_input_unit("testbed", "V")      # the command u is a voltage (motor differential)
 register_scenario_dir(SCENARIO_DIR)

@@ -106,3 +106,119 @@ def test_figures_cli_errors_are_one_line(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("etpc: error:"), err
+
+
+def _svg_text(path):
+    return path.read_text()
+
+
+@pytest.fixture
+def svg_text(monkeypatch):
+    import matplotlib
+    monkeypatch.setitem(matplotlib.rcParams, "svg.fonttype", "none")   # text stays text
+
+
+def test_format_follows_the_extension_and_others_are_refused(tmp_path, capsys):
+    base = ["simulate", "example1", "--set", "run.duration=2", "--quiet"]
+    assert main([*base, "--plot", str(tmp_path / "x.pdf")]) == 0
+    assert (tmp_path / "x.pdf").read_bytes()[:5] == b"%PDF-"
+    assert main([*base, "--plot", str(tmp_path / "x.svg")]) == 0
+    assert b"<svg" in (tmp_path / "x.svg").read_bytes()[:400]
+    capsys.readouterr()
+    for argv in ([*base, "--plot", str(tmp_path / "x.bmp")],
+                 [*base, "--plot", str(tmp_path / "x.jpg"), "--mcap", str(tmp_path / "r.mcap")],
+                 [*base, "--plot", str(tmp_path / "y.png"), "--dpi", "0"],
+                 ["report", str(tmp_path / "none.mcap"), "--plot", str(tmp_path / "x.bmp")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("etpc: error:"), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.pdf", "x.svg"]   # no work done
+
+
+def test_dpi_sets_the_png_resolution(tmp_path):
+    t = np.arange(20) * 0.1
+    tr = Trace("proposed", t, np.ones((20, 1)), np.ones((20, 1)), np.ones((20, 1)), t, t)
+    low = _png(plot_traces([tr], tmp_path / "a.png", dpi=100))
+    high = _png(plot_traces([tr], tmp_path / "b.png", dpi=200))
+    assert high.shape[1] == pytest.approx(2 * low.shape[1], rel=0.02)
+
+
+def test_axes_carry_quantity_and_unit(tmp_path, svg_text):
+    from etpc.io.figures import signal_units
+    t = np.arange(20) * 0.1
+    tr = Trace("proposed", t, np.ones((20, 1)), np.ones((20, 1)), np.ones((20, 1)), t, t)
+    for scn, y, u in ((load_scenario("experiment1"), "output y_s [deg]", "applied input ū [V]"),
+                      (load_scenario("example1"), "output y_s [–]", "applied input ū [–]")):
+        units = signal_units(scn)
+        text = _svg_text(plot_traces([tr], tmp_path / "f.svg", "", units["y_scale"],
+                                     units["y"], units["u"]))
+        assert y in text and u in text and "time t [s]" in text
+
+
+def test_a_kind_has_one_colour_everywhere_and_the_legend_is_outside(tmp_path, svg_text):
+    from etpc.io.figures import KIND_COLOURS
+    t = np.arange(20) * 0.1
+
+    def trace(label, level):
+        return Trace(label, t, np.ones((20, 1)), level * np.ones((20, 1)),
+                     np.ones((20, 1)), t, t)
+    a = _svg_text(plot_traces([trace("proposed", 1), trace("nocomp", 2)], tmp_path / "a.svg"))
+    b = _svg_text(plot_traces([trace("delayfree", 1), trace("nocomp", 2),
+                               trace("proposed", 3)], tmp_path / "b.svg"))
+    for text in (a, b):
+        assert KIND_COLOURS["proposed"].lower() in text.lower()
+        assert KIND_COLOURS["nocomp"].lower() in text.lower()
+
+
+def test_legend_sits_outside_the_axes(tmp_path, monkeypatch):
+    import matplotlib.figure
+    seen = {}
+    real = matplotlib.figure.Figure.savefig
+
+    def spy(fig, *args, **kwargs):
+        real(fig, *args, **kwargs)       # draws, so the extents are final
+        ax = fig.axes[0]
+        renderer = fig.canvas.get_renderer()
+        seen["axes"] = ax.get_window_extent(renderer)
+        seen["legend"] = ax.get_legend().get_window_extent(renderer)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    t = np.arange(20) * 0.1
+    tr = Trace("proposed", t, np.ones((20, 1)), np.ones((20, 1)), np.ones((20, 1)), t, t)
+    plot_traces([tr], tmp_path / "l.png")
+    assert seen["legend"].x0 >= seen["axes"].x1 - 1      # right of the data area
+
+
+def test_log_columns_have_units():
+    from etpc.io.figures import column_units, unit_suffixed
+    from etpc.simulate import LOG_COLUMNS
+    tb = column_units(load_scenario("experiment1"))
+    assert set(LOG_COLUMNS) <= set(tb)
+    assert [unit_suffixed(c, tb[c]) for c in ("t", "y_s", "u", "u_applied", "d_sc", "k")] == \
+        ["t_s", "y_s_rad", "u_V", "u_applied_V", "d_sc_samples", "k"]
+    ex1 = column_units(load_scenario("example1"))
+    assert unit_suffixed("y_s", ex1["y_s"]) == "y_s" and unit_suffixed("t", ex1["t"]) == "t_s"
+
+
+def test_report_names_each_files_own_scenario(tmp_path, capsys):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    assert main(["simulate", "example1", "--set", "run.duration=2", "--quiet", "--mcap",
+                 str(a)]) == 0
+    assert main(["simulate", "example2", "--set", "run.duration=1", "--set",
+                 "controller.kind=proposed", "--quiet", "--mcap", str(b)]) == 0
+    capsys.readouterr()
+    assert main(["report", str(a), str(b)]) == 0
+    out = capsys.readouterr().out
+    assert f"{a}: scenario example1, example1/proposed" in out
+    assert f"{b}: scenario example2, example2/proposed" in out
+    groups = [line for line in out.splitlines() if line.startswith("scenario ")]
+    assert groups == ["scenario example1:", "scenario example2:"]
+    table = out.split("scenario example1:")[1]
+    assert "a.mcap" in table.split("scenario example2:")[0]
+    assert "b.mcap" in table.split("scenario example2:")[1]
+    assert main(["report", str(a), str(b), "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert set(js["scenarios"]) == {"example1", "example2"}
+    assert js["scenarios"]["example2"]["steps"] == 100
+    assert main(["report", str(b), str(a), "--plot", str(tmp_path / "both.png")]) == 2
+    assert "different units" in capsys.readouterr().err

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["Trace", "trace_from_result", "plot_traces", "display_units", "signal_units",
-           "column_units", "unit_suffixed", "register_input_unit", "check_figure_path",
+           "column_units", "unit_suffixed", "check_figure_path",
            "FIGURE_FORMATS", "KIND_COLOURS", "DEFAULT_DPI"]
 
 FIGURE_FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
@@ -33,27 +33,7 @@ DEFAULT_DPI = 200
 _PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442")
 KIND_COLOURS = {"proposed": "#0072B2", "nocomp": "#D55E00", "delayfree": "#009E73"}
 
-# section name -> unit of the control action, registered by the layer that owns the section
-_INPUT_UNITS: dict[str, str] = {}
 _DIMENSIONLESS = "–"
-
-
-def register_input_unit(section: str, unit: str) -> None:
-    """Declare that a scenario with ``[section]`` drives its plant with inputs in ``unit``.
-
-    The core's examples are dimensionless; a layer whose plant has physical inputs (the
-    test-bed: voltages) registers its section here when it is imported.
-
-    Examples
-    --------
-    >>> register_input_unit("bench", "A")
-    >>> signal_units({"bench": {}})["u"]
-    'A'
-    >>> del _INPUT_UNITS["bench"]
-    """
-    if not section or not unit:
-        raise ValueError("section, unit: expected non-empty strings")
-    _INPUT_UNITS[section] = unit
 
 
 def signal_units(scn: dict, angle: str | None = None) -> dict:
@@ -70,7 +50,8 @@ def signal_units(scn: dict, angle: str | None = None) -> dict:
     -------
     dict
         ``{"y_scale": float, "y": unit of y_s and r as shown, "y_log": unit of y_s in the
-        log, "u": unit of the control action}``; "–" for a dimensionless quantity.
+        log, "u": unit of the control action (``plant.input_units``)}``; "–" for a
+        dimensionless quantity.
 
     Examples
     --------
@@ -89,8 +70,7 @@ def signal_units(scn: dict, angle: str | None = None) -> dict:
         y = {"y_scale": 180.0 / np.pi if shown == "deg" else 1.0, "y": shown, "y_log": "rad"}
     else:
         y = {"y_scale": 1.0, "y": _DIMENSIONLESS, "y_log": _DIMENSIONLESS}
-    u = next((unit for section, unit in _INPUT_UNITS.items() if section in scn), _DIMENSIONLESS)
-    return {**y, "u": u}
+    return {**y, "u": scn.get("plant", {}).get("input_units") or _DIMENSIONLESS}
 
 
 def display_units(scn, angle=None):
