@@ -1,8 +1,10 @@
-"""Offscreen rendering speed of the test-bed scene at 640x480 (issue: see what happened).
+"""Offscreen rendering speed of the test-bed scene at 640x480, as the videos draw it.
 
-Goal: >= 100 frames/s in software (EGL on Mesa's llvmpipe, or OSMesa), with shadows and
-reflections off. Prints frames/s of rendering alone (scene update, render, overlay, read-back)
-and with the H.264 encoder attached, each the best of ``repeats`` passes (shared machine).
+Goal: >= 100 frames/s in software (EGL on Mesa's llvmpipe, or OSMesa): sky, lit lab floor,
+propeller shields, translucent ghost, text overlay and the inset strip chart (shadows and
+reflections off). Prints frames/s of rendering alone (scene update, render, overlay, inset,
+read-back), without the inset, and with the H.264 encoder attached, each the best of
+``repeats`` passes (shared machine).
 Run: ``python benchmarks/bench_render.py``.
 """
 
@@ -21,22 +23,26 @@ def measure(frames=120, repeats=3, width=640, height=480):
     backend = gl_backend()
     from etpc.scenario import load_scenario
     from etpc.testbed.experiments import make_plant
-    from etpc.testbed.render import OffscreenRenderer, frame_writer
+    from etpc.testbed.render import OffscreenRenderer, StripChart, frame_writer
     plant = make_plant(load_scenario("experiment1"))
     renderer = OffscreenRenderer(plant.model, width, height)
     roll = plant._roll_q
+    inset = StripChart()
+    for k in range(1000):                                      # a full 10 s window
+        inset.add(k * 0.01, 0.05 * math.sin(k / 50), 0.087)
 
-    def render_pass(sink=None):
+    def render_pass(sink=None, chart=inset):
         start = time.perf_counter()
         for i in range(frames):
             plant.data.qpos[roll] = 0.1 * math.sin(i / 10)    # a moving frame
-            frame = renderer.render(plant.data, f"t = {i / 30:.2f} s", "bench")
+            frame = renderer.render(plant.data, f"t = {i / 30:.2f} s", "bench", chart)
             if sink is not None:
                 sink.send(frame.tobytes())
         return frames / (time.perf_counter() - start)
 
     render_pass()                                              # warm-up
     fps = max(render_pass() for _ in range(repeats))
+    bare = max(render_pass(chart=None) for _ in range(repeats))
     with tempfile.TemporaryDirectory() as tmp:
         best = 0.0
         for _ in range(repeats):
@@ -44,7 +50,9 @@ def measure(frames=120, repeats=3, width=640, height=480):
             best = max(best, render_pass(writer))
             writer.close()
     renderer.close()
-    return {f"render_fps_{width}x{height}": fps, f"render_encode_fps_{width}x{height}": best,
+    return {f"render_fps_{width}x{height}": fps,
+            f"render_fps_{width}x{height}_no_inset": bare,
+            f"render_encode_fps_{width}x{height}": best,
             "render_backend_is_egl": float(backend == "egl")}
 
 

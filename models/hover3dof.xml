@@ -66,7 +66,7 @@
         <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
         <joint name="yaw" axis="0 0 1"/>  <!-- unlimited: slip ring -->
         <!-- video camera that turns with yaw (models/scene.xml's "front" stays fixed) -->
-        <camera name="tracking" pos="0.97 0 0.22" xyaxes="0 1 0 -0.34 0 0.94" fovy="45"/>
+        <camera name="tracking" pos="0.78 0 0.2" xyaxes="0 1 0 -0.3 0 0.95" fovy="45"/>
         <geom name="yaw_hub" type="cylinder" size="0.025 0.02" material="aluminium"/>
         <body name="pitch_link">
           <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>

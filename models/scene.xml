@@ -30,7 +30,7 @@
       rgb2="0.58 0.59 0.6" markrgb="0.45 0.46 0.48" width="256" height="256"/>
     <material name="floor" texture="tiles" texuniform="true" texrepeat="3 3" reflectance="0"
       specular="0.1"/>
-    <material name="ghost" rgba="0.15 0.75 0.3 0.22"/>
+    <material name="ghost" rgba="0.1 0.8 0.3 0.45"/>
   </asset>
 
   <worldbody>
@@ -43,15 +43,18 @@
     <!-- finite, with a coarse render grid (size[2]): an infinite plane costs most of a
          software-rendered frame -->
     <geom name="floor" class="visual" size="2 2 0.5" type="plane" material="floor"/>
-    <!-- on the roll axis in front of the Hover, 20 deg above, aimed below the pivot (z = 0.4)
-         so that base, post and frame fill the picture -->
-    <camera name="front" pos="0.97 0 0.62" xyaxes="0 1 0 -0.34 0 0.94" fovy="45"/>
+    <!-- on the roll axis in front of the Hover, 17 deg above, aimed below the pivot (z = 0.4):
+         the frame spans most of the width and the post reaches the bottom edge -->
+    <camera name="front" pos="0.78 0 0.6" xyaxes="0 1 0 -0.3 0 0.95" fovy="45"/>
     <body name="setpoint" mocap="true" pos="0 0 0.4" childclass="visual">  <!-- the pivot -->
-      <geom name="ghost_arm" type="box" size="0.01 0.2 0.004" material="ghost" group="1"/>
-      <geom name="ghost_left" type="cylinder" size="0.117 0.003" pos="0 0.197 0.05"
-        material="ghost" group="1"/>
-      <geom name="ghost_right" type="cylinder" size="0.117 0.003" pos="0 -0.197 0.05"
-        material="ghost" group="1"/>
+      <!-- a bar from shield rim to shield rim with a marker at each end: shows the set-point
+           attitude without covering the propellers -->
+      <geom name="ghost_arm" type="box" size="0.012 0.31 0.006" pos="0 0 0.05" material="ghost"
+        group="1"/>
+      <geom name="ghost_left" type="sphere" size="0.022" pos="0 0.31 0.05" material="ghost"
+        group="1"/>
+      <geom name="ghost_right" type="sphere" size="0.022" pos="0 -0.31 0.05" material="ghost"
+        group="1"/>
     </body>
   </worldbody>
 </mujoco>

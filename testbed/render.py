@@ -255,6 +255,7 @@ class StripChart:
         fig.linename[1] = "set-point"
         fig.linewidth = 2.0
         fig.flg_legend = 1
+        fig.legendrgba = [1.0, 1.0, 1.0, 0.0]      # no box over the lines
         # no title or axis label: at a video's size the font would leave no room for the plot
         # (the text overlay says the unit)
         self._t, self._y, self._r = [], [], []

@@ -205,8 +205,9 @@ class TransformBuilder:
             Vector3,
         )
         self._types = FrameTransform, FrameTransforms, Quaternion, Timestamp
-        self._frames = [(f, Vector3(x=f.translation[0], y=f.translation[1], z=f.translation[2]))
-                        for f in frames]
+        # the fixed rotation is skipped when it is the identity (every frame of the Hover)
+        self._frames = [(f, Vector3(x=f.translation[0], y=f.translation[1], z=f.translation[2]),
+                         tuple(f.rotation) != (0.0, 0.0, 0.0, 1.0)) for f in frames]
 
     def message(self, ns: int, telemetry: dict | None, log: dict, k: int):
         """The transforms at sample ``k`` (time ``ns``); angles from ``telemetry`` and ``log``.
@@ -216,13 +217,15 @@ class TransformBuilder:
         FrameTransform, FrameTransforms, Quaternion, Timestamp = self._types
         stamp = Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
         out = []
-        for f, translation in self._frames:
+        for f, translation, turned in self._frames:
             q = f.rotation
             if f.axis is not None:
                 key, i = f.source
                 angle = float((telemetry or {}).get(key, [0.0] * (i + 1))[i]) \
                     if key == "joints" else float(log[key][k][i])
-                q = quat_mul(q, axis_angle(f.axis, angle if math.isfinite(angle) else 0.0))
+                q = axis_angle(f.axis, angle if math.isfinite(angle) else 0.0)
+                if turned:
+                    q = quat_mul(f.rotation, q)
             out.append(FrameTransform(timestamp=stamp, parent_frame_id=f.parent,
                                       child_frame_id=f.child, translation=translation,
                                       rotation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])))
