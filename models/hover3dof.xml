@@ -40,15 +40,39 @@
         <default class="propeller">
           <geom type="cylinder" size="0.1 0.002" material="propeller"/>  <!-- 8 in propeller -->
         </default>
-        <!-- propeller shield: a ring of 16 wall segments around each propeller -->
         <default class="shield">
-          <geom type="box" size="0.0025 0.0225 0.012" material="shield"/>
+          <geom type="mesh" mesh="shield" material="shield"/>
         </default>
       </default>
     </default>
   </default>
 
   <asset>
+    <!-- propeller shield: a ring wall of 12 facets (0.1115-0.1165 m radius, 24 mm high) around
+         each propeller, one mesh so that it is one draw call in software rendering -->
+    <mesh name="shield"
+      vertex="0.1165 0 -0.012 0.1165 0 0.012 0.1115 0 -0.012 0.1115 0 0.012 0.10089 0.05825 -0.012 0.10089
+        0.05825 0.012 0.096562 0.05575 -0.012 0.096562 0.05575 0.012 0.05825 0.10089 -0.012 0.05825
+        0.10089 0.012 0.05575 0.096562 -0.012 0.05575 0.096562 0.012 7.1336e-18 0.1165 -0.012
+        7.1336e-18 0.1165 0.012 6.8274e-18 0.1115 -0.012 6.8274e-18 0.1115 0.012 -0.05825 0.10089
+        -0.012 -0.05825 0.10089 0.012 -0.05575 0.096562 -0.012 -0.05575 0.096562 0.012 -0.10089
+        0.05825 -0.012 -0.10089 0.05825 0.012 -0.096562 0.05575 -0.012 -0.096562 0.05575 0.012
+        -0.1165 1.4267e-17 -0.012 -0.1165 1.4267e-17 0.012 -0.1115 1.3655e-17 -0.012 -0.1115
+        1.3655e-17 0.012 -0.10089 -0.05825 -0.012 -0.10089 -0.05825 0.012 -0.096562 -0.05575 -0.012
+        -0.096562 -0.05575 0.012 -0.05825 -0.10089 -0.012 -0.05825 -0.10089 0.012 -0.05575 -0.096562
+        -0.012 -0.05575 -0.096562 0.012 -2.1401e-17 -0.1165 -0.012 -2.1401e-17 -0.1165 0.012
+        -2.0482e-17 -0.1115 -0.012 -2.0482e-17 -0.1115 0.012 0.05825 -0.10089 -0.012 0.05825
+        -0.10089 0.012 0.05575 -0.096562 -0.012 0.05575 -0.096562 0.012 0.10089 -0.05825 -0.012
+        0.10089 -0.05825 0.012 0.096562 -0.05575 -0.012 0.096562 -0.05575 0.012"
+      face="0 4 5 0 5 1 2 7 6 2 3 7 1 5 7 1 7 3 0 6 4 0 2 6 4 8 9 4 9 5 6 11 10 6 7 11 5 9 11 5 11 7 4
+        10 8 4 6 10 8 12 13 8 13 9 10 15 14 10 11 15 9 13 15 9 15 11 8 14 12 8 10 14 12 16 17 12 17
+        13 14 19 18 14 15 19 13 17 19 13 19 15 12 18 16 12 14 18 16 20 21 16 21 17 18 23 22 18 19 23
+        17 21 23 17 23 19 16 22 20 16 18 22 20 24 25 20 25 21 22 27 26 22 23 27 21 25 27 21 27 23 20
+        26 24 20 22 26 24 28 29 24 29 25 26 31 30 26 27 31 25 29 31 25 31 27 24 30 28 24 26 30 28 32
+        33 28 33 29 30 35 34 30 31 35 29 33 35 29 35 31 28 34 32 28 30 34 32 36 37 32 37 33 34 39 38
+        34 35 39 33 37 39 33 39 35 32 38 36 32 34 38 36 40 41 36 41 37 38 43 42 38 39 43 37 41 43 37
+        43 39 36 42 40 36 38 42 40 44 45 40 45 41 42 47 46 42 43 47 41 45 47 41 47 43 40 46 44 40 42
+        46 44 0 1 44 1 45 46 3 2 46 47 3 45 1 3 45 3 47 44 2 0 44 46 2"/>
     <material name="aluminium" rgba="0.78 0.79 0.82 1" specular="0.6" shininess="0.6"/>
     <material name="motor" rgba="0.22 0.22 0.25 1" specular="0.5" shininess="0.5"/>
     <material name="propeller" rgba="0.1 0.1 0.12 1" specular="0.4" shininess="0.5"/>
@@ -87,26 +111,10 @@
             <geom name="prop_back" class="propeller" pos="-0.197 0 0.05"/>
             <geom name="prop_left" class="propeller" pos="0 0.197 0.05"/>
             <geom name="prop_right" class="propeller" pos="0 -0.197 0.05"/>
-            <frame pos="0.197 0 0.05">
-              <replicate count="16" euler="0 0 0.3927" sep="_">
-                <geom name="shield_front" class="shield" pos="0.114 0 0"/>
-              </replicate>
-            </frame>
-            <frame pos="-0.197 0 0.05">
-              <replicate count="16" euler="0 0 0.3927" sep="_">
-                <geom name="shield_back" class="shield" pos="0.114 0 0"/>
-              </replicate>
-            </frame>
-            <frame pos="0 0.197 0.05">
-              <replicate count="16" euler="0 0 0.3927" sep="_">
-                <geom name="shield_left" class="shield" pos="0.114 0 0"/>
-              </replicate>
-            </frame>
-            <frame pos="0 -0.197 0.05">
-              <replicate count="16" euler="0 0 0.3927" sep="_">
-                <geom name="shield_right" class="shield" pos="0.114 0 0"/>
-              </replicate>
-            </frame>
+            <geom name="shield_front" class="shield" pos="0.197 0 0.05"/>
+            <geom name="shield_back" class="shield" pos="-0.197 0 0.05"/>
+            <geom name="shield_left" class="shield" pos="0 0.197 0.05"/>
+            <geom name="shield_right" class="shield" pos="0 -0.197 0.05"/>
             <!-- rotor axes at l = 0.197 m from the pivot (Quanser user manual) -->
             <site name="front" pos="0.197 0 0"/>
             <site name="back" pos="-0.197 0 0"/>

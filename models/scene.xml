@@ -20,7 +20,7 @@
     <headlight diffuse="0.25 0.25 0.25" ambient="0.3 0.3 0.32" specular="0.1 0.1 0.1"/>
     <rgba haze="0.85 0.88 0.92 1"/>
     <global azimuth="180" elevation="-15" offwidth="1280" offheight="960"/>
-    <quality shadowsize="0" offsamples="0" numslices="16" numstacks="6"/>  <!-- CPU-friendly -->
+    <quality shadowsize="0" offsamples="0" numslices="12" numstacks="6"/>  <!-- CPU-friendly -->
   </visual>
 
   <asset>

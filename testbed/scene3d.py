@@ -2,9 +2,9 @@
 
 :func:`hover_scene` turns the model's kinematic chain (base -> yaw -> pitch -> roll, with the
 joint axes of ``models/hover3dof.xml``) and its drawn geoms (frame, arms, motors, propellers,
-shields, in their materials' colours) into an :class:`etpc.io.scene3d.Scene3D`; the set-point
-ghost of ``models/scene.xml`` becomes the frame ``setpoint``, turned to r_k about the roll
-axis. ``HoverPlant.scene()`` returns it, and :class:`etpc.io.recording.McapRecorder` writes it
+and the shields, meshes sent as triangle lists; in their materials' colours) into an
+:class:`etpc.io.scene3d.Scene3D`; the set-point ghost of ``models/scene.xml`` becomes the frame
+``setpoint``, turned to r_k about the roll axis. ``HoverPlant.scene()`` returns it, and :class:`etpc.io.recording.McapRecorder` writes it
 as ``/scene`` and ``/tf``. The floor is left out: Foxglove draws its own grid.
 """
 
@@ -25,9 +25,20 @@ def _xyzw(wxyz):
     return (x, y, z, w)
 
 
+def _mesh_points(model, g):
+    """The corners of geom ``g``'s mesh triangles, three per face, in the geom's frame."""
+    mesh = int(model.geom_dataid[g])
+    v0, f0 = int(model.mesh_vertadr[mesh]), int(model.mesh_faceadr[mesh])
+    verts = model.mesh_vert[v0:v0 + int(model.mesh_vertnum[mesh])]
+    faces = model.mesh_face[f0:f0 + int(model.mesh_facenum[mesh])]
+    return tuple(tuple(float(c) for c in verts[i]) for face in faces for i in face)
+
+
 def _shape(mj, gtype, size):
     """(shape, full extents) of a geom, or None for a type Foxglove has no primitive for."""
     s = [float(v) for v in size]
+    if gtype == mj.mjtGeom.mjGEOM_MESH:
+        return "triangles", (0.0, 0.0, 0.0)
     if gtype == mj.mjtGeom.mjGEOM_BOX:
         return "cube", (2 * s[0], 2 * s[1], 2 * s[2])
     if gtype == mj.mjtGeom.mjGEOM_CYLINDER:
@@ -90,9 +101,10 @@ def hover_scene(model) -> Scene3D:
             continue
         mat = int(model.geom_matid[g])
         rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
+        points = _mesh_points(model, g) if shape[0] == "triangles" else ()
         prims.append(Primitive(frame, model.geom(g).name or f"geom{g}", shape[0],
                                tuple(float(v) for v in model.geom_pos[g]),
                                _xyzw(model.geom_quat[g]), shape[1],
-                               tuple(float(v) for v in rgba)))
+                               tuple(float(v) for v in rgba), points))
     return Scene3D(tuple(frames), tuple(prims))
 

@@ -9,6 +9,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from etpc.cli import main
@@ -96,14 +97,31 @@ def test_scene_has_the_hover_in_its_colours(recording):
     assert roll.frame_locked
     geoms = {kv.key: kv.value for kv in roll.metadata}["geoms"].split()
     assert sum(g.startswith("prop_") for g in geoms) == 4
-    assert sum(g.startswith("shield_") for g in geoms) == 64
+    assert sum(g.startswith("shield_") for g in geoms) == 4
     props = [c for c in roll.cylinders if c.size.x == pytest.approx(0.2)]   # 8 in propellers
     assert len(props) == 4 and all(c.size.z < 0.01 for c in props)
-    assert len(roll.cubes) >= 64                                             # shield segments
+    shields = list(roll.triangles)                                           # ring meshes
+    assert len(shields) == 4 and all(len(t.points) % 3 == 0 and len(t.points) > 100
+                                     for t in shields)
+    for t in shields:                      # a ring around its propeller: radius 0.11-0.12 m
+        q = t.pose.orientation             # MuJoCo turns a mesh to its principal axes
+        radii = [math.hypot(*_rotate((q.x, q.y, q.z, q.w), (p.x, p.y, p.z))[:2])
+                 for p in t.points]
+        assert 0.11 < min(radii) and max(radii) < 0.12
+        assert t.color.b > t.color.r                                         # blue
     front = [c for c in roll.cylinders if c.pose.position.x > 0.19 and c.size.x < 0.05]
     assert front and front[0].color.r > 0.7 and front[0].color.g < 0.3      # red front motor
     ghost = [*ents["setpoint"].cubes, *ents["setpoint"].cylinders]
     assert ghost and all(0 < p.color.a < 0.5 for p in ghost)                 # translucent
+
+
+def _rotate(q, v):
+    """v turned by the unit quaternion q = (x, y, z, w)."""
+    x, y, z, w = q
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return r @ np.asarray(v)
 
 
 def test_layout_names_recorded_topics(recording):

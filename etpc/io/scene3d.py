@@ -19,7 +19,7 @@ from dataclasses import dataclass
 __all__ = ["Frame", "Primitive", "Scene3D", "axis_angle", "quat_mul", "scene_update",
            "TransformBuilder", "SHAPES"]
 
-SHAPES = ("cube", "cylinder", "sphere")
+SHAPES = ("cube", "cylinder", "sphere", "triangles")
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -62,7 +62,8 @@ class Primitive:
     name : str
         Geom name (kept in the entity's metadata).
     shape : str
-        One of :data:`SHAPES`; a cylinder's axis is its local z.
+        One of :data:`SHAPES`; a cylinder's axis is its local z; ``triangles``: a mesh given
+        by ``points`` (``size`` is then its bounding box, for information).
     position : (3,) floats
     orientation : (4,) floats
         (x, y, z, w) in ``frame``.
@@ -70,6 +71,8 @@ class Primitive:
         Full extents along x, y, z, m (a cylinder: diameter, diameter, height).
     color : (4,) floats
         r, g, b, a in [0, 1].
+    points : tuple of (3,) floats
+        ``triangles`` only: the corners, three per triangle, in the primitive's frame.
     """
 
     frame: str
@@ -79,10 +82,14 @@ class Primitive:
     orientation: Quat
     size: Vec3
     color: tuple[float, float, float, float]
+    points: tuple = ()
 
     def __post_init__(self):
         if self.shape not in SHAPES:
             raise ValueError(f"shape: expected one of {', '.join(SHAPES)}, got {self.shape!r}")
+        if (self.shape == "triangles") != bool(self.points) or len(self.points) % 3:
+            raise ValueError("points: expected three corners per triangle for a 'triangles' "
+                             "primitive, and none for the other shapes")
 
 
 @dataclass(frozen=True)
@@ -150,12 +157,14 @@ def scene_update(scene: Scene3D):
         CubePrimitive,
         CylinderPrimitive,
         KeyValuePair,
+        Point3,
         Pose,
         Quaternion,
         SceneEntity,
         SceneUpdate,
         SpherePrimitive,
         Timestamp,
+        TriangleListPrimitive,
         Vector3,
     )
     kinds = {"cube": CubePrimitive, "cylinder": CylinderPrimitive, "sphere": SpherePrimitive}
@@ -166,16 +175,21 @@ def scene_update(scene: Scene3D):
         pose = Pose(position=Vector3(x=p.position[0], y=p.position[1], z=p.position[2]),
                     orientation=Quaternion(x=x, y=y, z=z, w=w))
         r, g, b, a = p.color
-        extra = {"bottom_scale": 1.0, "top_scale": 1.0} if p.shape == "cylinder" else {}
-        prim = kinds[p.shape](pose=pose, size=Vector3(x=p.size[0], y=p.size[1], z=p.size[2]),
-                              color=Color(r=r, g=g, b=b, a=a), **extra)
+        color = Color(r=r, g=g, b=b, a=a)
+        if p.shape == "triangles":
+            prim = TriangleListPrimitive(pose=pose, color=color,
+                                         points=[Point3(x=x, y=y, z=z) for x, y, z in p.points])
+        else:
+            extra = {"bottom_scale": 1.0, "top_scale": 1.0} if p.shape == "cylinder" else {}
+            prim = kinds[p.shape](pose=pose, color=color, **extra,
+                                  size=Vector3(x=p.size[0], y=p.size[1], z=p.size[2]))
         by_frame.setdefault(p.frame, {s: [] for s in SHAPES})[p.shape].append(prim)
         names.setdefault(p.frame, []).append(p.name)
     entities = [SceneEntity(timestamp=Timestamp(0, 0), frame_id=frame, id=frame,
                             frame_locked=True,
                             metadata=[KeyValuePair(key="geoms", value=" ".join(names[frame]))],
                             cubes=shapes["cube"], cylinders=shapes["cylinder"],
-                            spheres=shapes["sphere"])
+                            spheres=shapes["sphere"], triangles=shapes["triangles"])
                 for frame, shapes in by_frame.items()]
     return SceneUpdate(entities=entities)
 
