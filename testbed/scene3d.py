@@ -5,7 +5,8 @@ joint axes of ``models/hover3dof.xml``) and its drawn geoms (frame, arms, motors
 and the shields, meshes sent as triangle lists; in their materials' colours) into an
 :class:`etpc.io.scene3d.Scene3D`; the set-point ghost of ``models/scene.xml`` becomes the frame
 ``setpoint``, turned to r_k about the roll axis. ``HoverPlant.scene()`` returns it, and
-:class:`etpc.io.recording.McapRecorder` writes it as ``/scene`` and ``/tf``. The floor is left out: Foxglove draws its own grid.
+:class:`etpc.io.recording.McapRecorder` writes it as ``/scene`` and ``/tf``. The floor is left
+out: Foxglove draws its own grid.
 """
 
 from __future__ import annotations
