@@ -163,11 +163,15 @@ def test_a_kind_has_one_colour_everywhere_and_the_legend_is_outside(tmp_path, sv
         return Trace(label, t, np.ones((20, 1)), level * np.ones((20, 1)),
                      np.ones((20, 1)), t, t)
     a = _svg_text(plot_traces([trace("proposed", 1), trace("nocomp", 2)], tmp_path / "a.svg"))
-    b = _svg_text(plot_traces([trace("delayfree", 1), trace("nocomp", 2),
+    b = _svg_text(plot_traces([trace("delay-free", 1), trace("no compensation", 2),
                                trace("proposed", 3)], tmp_path / "b.svg"))
     for text in (a, b):
         assert KIND_COLOURS["proposed"].lower() in text.lower()
         assert KIND_COLOURS["nocomp"].lower() in text.lower()
+    assert KIND_COLOURS["delayfree"].lower() in b.lower()
+    from etpc.io.figures import _colours
+    assert _colours(["delay-free", "v1", "proposed"]) == [
+        KIND_COLOURS["delayfree"], "#D55E00", KIND_COLOURS["proposed"]]   # v1: first free
 
 
 def test_legend_sits_outside_the_axes(tmp_path, monkeypatch):

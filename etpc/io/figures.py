@@ -32,6 +32,9 @@ DEFAULT_DPI = 200
 # Okabe & Ito (2008), the colour-blind-safe palette; black is kept for the set-point
 _PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442")
 KIND_COLOURS = {"proposed": "#0072B2", "nocomp": "#D55E00", "delayfree": "#009E73"}
+# labels that name a kind in the paper's words (``etpc figures``)
+_KIND_OF = {**{k: k for k in KIND_COLOURS}, "no compensation": "nocomp",
+            "delay-free": "delayfree"}
 
 _DIMENSIONLESS = "–"
 
@@ -166,13 +169,13 @@ def trace_from_result(label, result):
 _STYLES = ("-", "--", "-.", ":")
 
 
-def _colour(label, i, used):
-    kind = label.split(" ")[0].split("/")[-1]
-    colour = KIND_COLOURS.get(label, KIND_COLOURS.get(kind))
-    if colour is None or colour in used:
-        colour = next((c for c in _PALETTE if c not in used), _PALETTE[i % len(_PALETTE)])
-    used.add(colour)
-    return colour
+def _colours(labels):
+    """One colour per label: a controller kind's own (by kind or its paper label), then the
+    palette's free colours for the other labels, in order."""
+    fixed = [_KIND_OF.get(label.split("/")[-1], None) for label in labels]
+    taken = {KIND_COLOURS[k] for k in fixed if k}
+    free = iter([c for c in _PALETTE if c not in taken] + list(_PALETTE))
+    return [KIND_COLOURS[k] if k else next(free) for k in fixed]
 
 
 def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit="", dpi=DEFAULT_DPI):
@@ -223,9 +226,9 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit="", dpi=D
         3, 1, sharex=True, figsize=(8, 5.6 + 0.18 * rows), layout="constrained",
         gridspec_kw={"height_ratios": [3, 2, 0.35 + 0.22 * rows]})
     set_point_drawn = None
-    used: set = set()
+    colours = _colours([tr.label for tr in traces])
     for i, tr in enumerate(traces):
-        colour, style = _colour(tr.label, i, used), _STYLES[i % len(_STYLES)]
+        colour, style = colours[i], _STYLES[i % len(_STYLES)]
         if set_point_drawn is None or not np.array_equal(tr.r, set_point_drawn):
             ax_y.step(tr.t, tr.r * y_scale, where="post", color="k", ls=":", lw=1.2,
                       label="set-point r" if set_point_drawn is None
