@@ -259,7 +259,9 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit="", dpi=D
     fig.align_ylabels()
     tmp = path.with_name(f"{path.stem}.part{path.suffix}")
     try:
-        fig.savefig(tmp, dpi=int(dpi), format=FIGURE_FORMATS[path.suffix.lower()])
+        # tight: the legend right of the axes is never cut at the edge
+        fig.savefig(tmp, dpi=int(dpi), format=FIGURE_FORMATS[path.suffix.lower()],
+                    bbox_inches="tight", pad_inches=0.08)
         os.replace(tmp, path)
     finally:
         plt.close(fig)
