@@ -12,8 +12,9 @@ from scipy.linalg import solve_discrete_are
 from scipy.signal import place_poles
 
 from etpc.artstein import artstein
-from etpc.model import as_matrix
+from etpc.model import ModelError, as_matrix
 from etpc.steady_state import k_w_steady_state
+from etpc.steady_state import steady_state_maps as ss_maps
 
 from .interconnection import DesignError, check_bounds
 
@@ -88,16 +89,13 @@ def steady_state_k_w(plant, K, ca_bounds):
 
 
 def steady_state_maps(plant, art):
-    """(Z, U) with K_w = U − K_z Z the steady-state K_w of notes 5, for every K.
+    """(Z, U) with K_w = U − K_z Z the steady-state K_w for every K (docs/theory.md, section 5).
 
-    The steady state per unit step ω, (I − A) z = B̃ u + F ω and C_s (z − Γ₁ u) = 0, fixes
-    z = Z ω and u = U ω without reference to K; u = K_z z + K_w ω then gives K_w = U − K_z Z,
-    which is affine in K: this is what lets the CCL keep K_w on its steady-state value.
+    The joint steady-state solve of :func:`etpc.steady_state.steady_state_maps`; K_w is then
+    affine in K, which is what lets the CCL keep K_w on its steady-state value.
     """
-    n, m, ps = plant.n, plant.m, plant.ps
-    M = np.block([[np.eye(n) - plant.A, -art.B_tilde], [plant.Cs, -plant.Cs @ art.Gamma1]])
-    rhs = np.vstack([plant.F, np.zeros((ps, plant.q))])
-    sol, _, rank, _ = np.linalg.lstsq(M, rhs, rcond=None)
-    if rank < n + m:
-        raise DesignError("design.ccl.k_w: the steady state is not unique (p_s < m); use \"free\"")
-    return sol[:n], sol[n:]
+    try:
+        Z, U, _ = ss_maps(plant, art)
+    except ModelError as exc:
+        raise DesignError(f"design.ccl.k_w: {exc}; use \"free\"") from None
+    return Z, U

@@ -1,42 +1,193 @@
 """Steady-state gains: K_w for step-disturbance rejection and set-point feed-forward.
 
-Both come from the steady state of the Artstein-reduced loop (notes, sections 5 and 8) and are
-shared by every controller kind: the no-compensation scheme of Remark 2 is the same formula with
-h_1 = h_2 = 0, where K_z = K, B̃ = B and Γ₁ = 0.
+Both come from the steady state of the Artstein-reduced loop (docs/theory.md, sections 5 and 8)
+and are shared by every controller kind: the no-compensation scheme of Remark 2 is the same
+formula with h_1 = h_2 = 0, where K_z = K, B̃ = B and Γ₁ = 0.
+
+K_w is computed from one joint linear system per ω column (:func:`k_w_solution`), never
+through the closed-loop resolvent (I − A − B̃K_z)⁻¹: on lightly damped or unstable plants that
+resolvent has condition numbers near 1e11 and the difference of two large products it feeds
+loses most digits. The joint system is equilibrated, its condition number is reported, and a
+system singular to working precision is refused.
 """
 
 from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from .model import ModelError
 
-__all__ = ["k_w_steady_state", "setpoint_feedforward"]
+__all__ = ["KwSolution", "k_w_solution", "steady_state_maps", "k_w_steady_state",
+           "setpoint_feedforward",
+           "KW_WARN_CONDITION", "KW_REFUSE_CONDITION", "KwConditionWarning"]
+
+#: Above this (equilibrated, 2-norm) condition number K_w is reported as ill-conditioned:
+#: it loses about log10(cond) of its 16 digits and the y_s steady state is fragile.
+KW_WARN_CONDITION = 1e6
+#: Singular to working precision: fewer than 6 correct digits would remain (cond·ε > 1e−6).
+KW_REFUSE_CONDITION = 1e-6 / np.finfo(float).eps
 
 
-def _closed_loop_resolvent(plant, Kz, art):
-    n = plant.n
-    M = np.eye(n) - plant.A - art.B_tilde @ Kz
-    if np.linalg.cond(M) > 1e12:
-        raise ModelError("controller.K: I − A − B̃K_z is singular; the steady state is not unique")
-    return np.linalg.inv(M)
+class KwConditionWarning(UserWarning):
+    """The steady-state system for K_w is ill-conditioned (but not singular)."""
 
 
-def k_w_steady_state(plant, Kz, art):
-    """K_w that nulls the steady-state effect of a constant ω on y_s (notes, section 5).
+@dataclass(frozen=True)
+class KwSolution:
+    """K_w and how reliable it is.
 
-    In steady state, with the ESO converged and w_d = 0,
-    z = A z + B̃ u + F ω, u = K_z z + K_w ω, x = z − Γ₁ u, and C_s x = 0 is required.
+    Attributes
+    ----------
+    k_w : ndarray, m x q
+    condition : float
+        2-norm condition number of the equilibrated joint system.
+    least_squares : bool
+        True when m ≠ p_s and a minimum-norm least-squares K_w was returned on request.
+    residual : float
+        max |C_s x_∞| per unit ω of the computed solution, relative to the uncompensated
+        max |C_s x_∞| (0 means exact rejection; > 0 only for least squares with m < p_s).
+    """
+
+    k_w: np.ndarray
+    condition: float
+    least_squares: bool
+    residual: float
+
+    @property
+    def ill_conditioned(self) -> bool:
+        return self.condition > KW_WARN_CONDITION
+
+
+def _equilibrate(M, sweeps=8):
+    """Diagonal r, c with diag(r) M diag(c) having rows and columns of unit ∞-norm (Ruiz)."""
+    r, c = np.ones(M.shape[0]), np.ones(M.shape[1])
+    S = np.abs(M)
+    for _ in range(sweeps):
+        rs = np.sqrt(np.max(S * c[None, :] * r[:, None], axis=1))
+        cs = np.sqrt(np.max(S * c[None, :] * r[:, None], axis=0))
+        rs[rs == 0] = 1.0
+        cs[cs == 0] = 1.0
+        r, c = r / rs, c / cs
+    # Powers of two: scaling is then exact and changes no digit of the data.
+    return 2.0 ** np.round(np.log2(r)), 2.0 ** np.round(np.log2(c))
+
+
+def steady_state_maps(plant, art, least_squares: bool = False):
+    """(Z, U, condition) with z_∞ = Z ω, u_∞ = U ω for every K: the joint steady-state solve.
+
+    The steady state per unit ω, (I − A) z − B̃ u = F ω and C_s (z − Γ₁ u) = 0, is one
+    (n + p_s) x (n + m) linear system per ω column that does not involve K; then
+    u = K_z z + K_w ω gives K_w = U − K_z Z, affine in K (what lets the CCL keep K_w on its
+    steady-state value). Solved after a power-of-two row/column equilibration, with one step of
+    iterative refinement; ``condition`` is the equilibrated 2-norm condition number (of the
+    rectangular system, solved by minimum-norm least squares, when m ≠ p_s and
+    ``least_squares`` is set).
+
+    Raises
+    ------
+    ModelError
+        As :func:`k_w_solution`.
+    """
+    if not np.allclose(plant.Cw @ (plant.Aw - np.eye(plant.r)), 0):
+        raise ModelError(
+            "controller.k_w: 'auto' needs a step-type exosystem (C_w (A_w − I) = 0); give K_w"
+        )
+    n, m, ps = plant.n, plant.m, plant.ps
+    M = np.block([[np.eye(n) - plant.A, -art.B_tilde], [plant.Cs, -plant.Cs @ art.Gamma1]])
+    rhs = np.vstack([plant.F, np.zeros((ps, plant.q))])
+    r, c = _equilibrate(M)
+    Ms, rs = M * r[:, None] * c[None, :], rhs * r[:, None]
+    if m != ps and not least_squares:
+        raise ModelError(
+            f"controller.k_w: 'auto' needs as many inputs as regulated outputs (m = {m}, "
+            f"p_s = {ps}): the steady state {'does not fix' if m > ps else 'cannot meet'} "
+            "K_w; give controller.k_w, or ask for the least-squares K_w explicitly")
+    # 2-norm condition (σ_max/σ_min, also for the rectangular least-squares system).
+    cond = float(np.linalg.cond(Ms))
+    if not np.isfinite(cond) or cond > KW_REFUSE_CONDITION:
+        raise ModelError(
+            f"controller.k_w: the steady-state system is singular to working precision "
+            f"(condition number {cond:.3g} > {KW_REFUSE_CONDITION:.3g}): y_s cannot be held "
+            "at 0 against a step ω with this (A, B, C_s, h^CA); give controller.k_w or "
+            "change C_s / the CA bounds")
+    if m != ps:
+        sol = np.linalg.lstsq(Ms, rs, rcond=None)[0]
+    else:
+        sol = np.linalg.solve(Ms, rs)
+        sol = sol + np.linalg.solve(Ms, rs - Ms @ sol)
+    sol = sol * c[:, None]
+    return sol[:n], sol[n:], cond
+
+
+def k_w_solution(plant, Kz, art, least_squares: bool = False) -> KwSolution:
+    """K_w that nulls the steady-state effect of a constant ω on y_s, with its condition.
+
+    In steady state, with the ESO converged and w_d = 0, z = A z + B̃ u + F ω,
+    u = K_z z + K_w ω, x = z − Γ₁ u, and C_s x = 0 is required (docs/theory.md, section 5).
+    (z, u) come from the joint solve of :func:`steady_state_maps`, K_w = U − K_z Z.
 
     Parameters
     ----------
     plant : Plant
-        The plant; its exosystem must describe constant ω (``Aw`` has only the eigenvalue 1
-        on the modes that reach ω, checked as ``C_w (A_w − I) = 0``).
-    Kz : ndarray, m x n
-        K_z of (11) (K itself for Remark 2).
+        Its exosystem must describe constant ω (checked as ``C_w (A_w − I) = 0``).
+    Kz : array_like, m x n
+        K_z of (11) (K itself for Remark 2); the loop A + B̃K_z is assumed Schur.
     art : Artstein
         Artstein matrices for the CA bounds (h_1 = h_2 = 0 for Remark 2).
+    least_squares : bool
+        With m ≠ p_s the steady state does not fix K_w: m > p_s leaves a family of exact
+        solutions, m < p_s has none. By default that is an error; True returns the
+        minimum-norm least-squares K_w (``KwSolution.least_squares``, ``residual``).
+
+    Returns
+    -------
+    KwSolution
+
+    Raises
+    ------
+    ModelError
+        Not a step-type exosystem; m ≠ p_s without ``least_squares``; a system singular to
+        working precision (condition > :data:`KW_REFUSE_CONDITION`).
+
+    Examples
+    --------
+    >>> from etpc.model import Plant
+    >>> from etpc.artstein import artstein
+    >>> p = Plant(A=[[1.0101, 0.06], [0, 0.99]], B=[0.1035, 0.0995], F=[0.1035, 0.0995],
+    ...           C=[[1, 1]], Cs=[[0, 1]], Ts=0.1)
+    >>> a = artstein(p.A, p.B, 2, 2)
+    >>> s = k_w_solution(p, a.k_z([[-0.2951, -0.4439]]), a)
+    >>> round(float(s.k_w[0, 0]), 4), s.condition < 1e3
+    (-1.1511, True)
+    """
+    Kz = np.asarray(Kz, dtype=float)
+    Z, U, cond = steady_state_maps(plant, art, least_squares)
+    k_w = U - Kz @ Z
+    residual = 0.0
+    if plant.m != plant.ps:
+        free = _closed_loop_ys(plant, Kz, art, np.zeros_like(k_w))
+        residual = float(np.max(np.abs(_closed_loop_ys(plant, Kz, art, k_w)))
+                         / max(np.max(np.abs(free)), 1e-300))
+    return KwSolution(k_w, cond, plant.m != plant.ps, residual)
+
+
+def _closed_loop_ys(plant, Kz, art, k_w):
+    """C_s x_∞ per unit ω of the loop with this K_w (only to report a least-squares residual)."""
+    M = np.eye(plant.n) - plant.A - art.B_tilde @ Kz
+    z = np.linalg.solve(M, plant.F + art.B_tilde @ k_w)
+    return plant.Cs @ (z - art.Gamma1 @ (Kz @ z + k_w))
+
+
+def k_w_steady_state(plant, Kz, art, least_squares: bool = False) -> np.ndarray:
+    """K_w of :func:`k_w_solution`; warns (:class:`KwConditionWarning`) when ill-conditioned.
+
+    Parameters
+    ----------
+    plant, Kz, art, least_squares
+        As in :func:`k_w_solution`.
 
     Returns
     -------
@@ -53,22 +204,21 @@ def k_w_steady_state(plant, Kz, art):
     >>> round(float(k_w_steady_state(p, a.k_z([[-0.2951, -0.4439]]), a)[0, 0]), 4)
     -1.1511
     """
-    if not np.allclose(plant.Cw @ (plant.Aw - np.eye(plant.r)), 0):
-        raise ModelError(
-            "controller.k_w: 'auto' needs a step-type exosystem (C_w (A_w − I) = 0); give K_w"
-        )
-    Kz = np.asarray(Kz, dtype=float)
-    Minv = _closed_loop_resolvent(plant, Kz, art)
-    left = np.eye(plant.n) - art.Gamma1 @ Kz
-    T = plant.Cs @ (left @ Minv @ art.B_tilde - art.Gamma1)
-    rhs = -plant.Cs @ left @ Minv @ plant.F
-    if np.linalg.matrix_rank(T) < plant.ps:
-        raise ModelError("controller.k_w: y_s cannot be steered by u in steady state; give K_w")
-    return np.linalg.lstsq(T, rhs, rcond=None)[0]
+    sol = k_w_solution(plant, Kz, art, least_squares)
+    if sol.ill_conditioned:
+        warnings.warn(f"controller.k_w: the steady-state system is ill-conditioned (condition "
+                      f"number {sol.condition:.3g}); K_w carries about "
+                      f"{max(0, 16 - int(np.log10(sol.condition)))} correct digits",
+                      KwConditionWarning, stacklevel=2)
+    if sol.least_squares:
+        warnings.warn(f"controller.k_w: least-squares K_w (m = {plant.m}, p_s = {plant.ps}), "
+                      f"relative steady-state residual {sol.residual:.3g}", KwConditionWarning,
+                      stacklevel=2)
+    return sol.k_w
 
 
 def setpoint_feedforward(plant, Kz, art):
-    """Gain N_r with ũ = K_z ẑ + K_w ω̂ + N_r r tracking a constant r on y_s (notes, section 8).
+    """Gain N_r with ũ = K_z ẑ + K_w ω̂ + N_r r tracking a constant r on y_s (docs/theory.md, 8).
 
     Solves [A − I, B; C_s, 0][x_r; u_r] = [0; r], z_r = x_r + Γ₁ u_r, and returns
     N_r = U_r − K_z (X_r + Γ₁ U_r) for the unit-reference maps X_r, U_r.
