@@ -32,6 +32,7 @@ from .interconnection import (
     CHANNELS,
     DesignError,
     InterconnectedModel,
+    channel_layout,
     check_beta,
     check_sigma,
     interconnected_model,
@@ -148,11 +149,8 @@ class _CCLStep:
         if not tie_k_w:
             entries.append(("Kw", (p.m, p.q), False))
         self.packing = SymPacking(entries)
-        wsz = dict(zip(CHANNELS, self.dims["wbar"]))
-        ysz = dict(zip(CHANNELS, self.dims["ybar"]))
-        nw = sum(wsz[c] for c in channels)
-        ny = sum(ysz[c] for c in channels)
-        big = 2 * nx + nw + ny + self.dims["w"] + self.dims["ys"]
+        self.layout = channel_layout(p, channels)
+        big = 2 * nx + self.layout.n_wbar + self.layout.n_ybar + self.dims["w"] + self.dims["ys"]
         self.block_sizes = [big] * len(structure.delays) + [2 * nx]
         if "Omega_y" in self.mults:
             self.block_sizes.append(2 * p.p)
@@ -167,8 +165,7 @@ class _CCLStep:
         blocks = restrict(ms_blocks(self.s, v["K"], v["L"], v["Kw"], su, sy), self.s,
                           self.channels)
         dims, ch = self.dims, self.channels
-        wsz = dict(zip(CHANNELS, dims["wbar"]))
-        ysz = dict(zip(CHANNELS, dims["ybar"]))
+        wsz, ysz = self.layout.wbar_sizes, self.layout.ybar_sizes
         scale, Ww, Wy = [], [], []
         for c in ch:
             if c == "nu":
@@ -374,5 +371,5 @@ def _mixed_check(analysis, step, v, T, su, sy, beta, rho, settings):
             name = MULTIPLIER_NAMES[c]
             mults[name] = np.linalg.inv(v[name])
     model = _model(step.s, channels, v["K"], v["L"], v["Kw"], su, sy)
-    mats = theta_matrices(model.blocks, analysis.dims, channels, X, mults, rho, beta)
+    mats = theta_matrices(model.blocks, analysis.dims, analysis.layout, X, mults, rho, beta)
     return bool(max(np.linalg.eigvalsh(M).max() for M in mats) < 0)

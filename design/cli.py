@@ -1,8 +1,9 @@
 """``etpc design analyze`` (Theorem 1) and ``etpc design ccl`` (Section 5.1) subcommands.
 
 Light at import: cvxpy and the solvers are imported when a command runs. Bad scenarios, bad
-gains and bad design keys exit with status 2 and one line; a solver failure is a status in the
-output, not an error.
+gains and bad design keys exit with status 2 and one line. A solver failure (verdict
+``failed``) is an error too: the summary is printed, then one line and exit status 2; an
+infeasibility certificate is an answer (exit 0).
 """
 
 from __future__ import annotations
@@ -44,39 +45,58 @@ def _setup(args):
     return scn, plant, gains, sc.bounds, ca.bounds, solver
 
 
-def _lower_bound(model):
-    """max over d of the H∞ norm of M_S's w → y_s channel at σ = 0 (notes 9.3)."""
-    from .hinf import hinf_norm
-    b = model.blocks
-    return max(hinf_norm(A, b["F"], b["Cs"]) for A in b["A"])
+def _k_w_report(plant, gains, structure):
+    """``k_w_condition`` (None when K_w was given) and ``k_w_source`` for the JSON summary."""
+    from etpc.steady_state import k_w_solution
+    if gains.Kw is not None:
+        return {"k_w_source": "given", "k_w_condition": None}
+    sol = k_w_solution(plant, structure.art.k_z(gains.K), structure.art)
+    return {"k_w_source": "steady_state", "k_w_condition": sol.condition}
 
 
 def cmd_analyze(args):
+    import warnings
+
     from etpc.cli import CliError, print_json
 
+    from .bounds import gamma_lower_bounds
     from .interconnection import interconnected_model
     from .theorem1 import theorem1
     scn, plant, gains, scb, cab, solver = _setup(args)
     d = scn["design"]
     try:
-        model = interconnected_model(plant, gains, scb, cab, scn["trigger"]["sigma_u"],
-                                     scn["trigger"]["sigma_y"])
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = interconnected_model(plant, gains, scb, cab, scn["trigger"]["sigma_u"],
+                                         scn["trigger"]["sigma_y"])
         res = theorem1(model, d["beta"], solver, d["margin"], d["pd_margin"])
     except ValueError as exc:
         raise CliError(str(exc)) from None
     out = res.as_dict()
+    bounds = gamma_lower_bounds(model)
     out.update(scenario=scn["name"], sc_bounds=list(scb), ca_bounds=list(cab),
-               k_w=model.Kw.tolist(), hinf_lower_bound=_lower_bound(model))
+               k_w=model.Kw.tolist(), **_k_w_report(plant, gains, model.structure),
+               hinf_closed_loop=bounds["closed_loop"], hinf_delta_zero=bounds["delta_zero"],
+               warnings=[str(w.message) for w in caught])
     if args.json:
         print_json(out)
-        return
-    print(f"scenario {scn['name']}: Theorem 1, SC delays {scb[0]}..{scb[1]}, CA {cab[0]}..{cab[1]}")
-    gamma = "-" if res.gamma is None else f"{res.gamma:.6g}"
-    for key, val in (("feasible", res.feasible), ("status", res.status), ("gamma", gamma),
-                     ("H∞ lower bound", f"{out['hinf_lower_bound']:.6g}"),
-                     ("beta", res.beta), ("sigma_u", res.sigma_u), ("sigma_y", res.sigma_y),
-                     ("solver", f"{res.solver} ({res.solve_s:.3f} s in solver)")):
-        print(f"  {key:16s} {val}")
+    else:
+        print(f"scenario {scn['name']}: Theorem 1, SC delays {scb[0]}..{scb[1]}, "
+              f"CA {cab[0]}..{cab[1]}")
+        gamma = "-" if res.gamma is None else f"{res.gamma:.6g}"
+        cond = "-" if out["k_w_condition"] is None else f"{out['k_w_condition']:.3g}"
+        for key, val in (("verdict", res.verdict), ("status", res.status), ("gamma", gamma),
+                         ("‖w→y_s‖∞ loop", f"{bounds['closed_loop']:.6g} (closed loop, σ = 0)"),
+                         ("‖w→y_s‖∞ Δ=0", f"{bounds['delta_zero']:.6g} (M_S with w̄ = 0)"),
+                         ("beta", res.beta), ("sigma_u", res.sigma_u),
+                         ("sigma_y", res.sigma_y), ("K_w condition", cond),
+                         ("solver", f"{res.solver} ({res.solve_s:.3f} s in solver)")):
+            print(f"  {key:16s} {val}")
+        for w in out["warnings"]:
+            print(f"  warning: {w}")
+    if res.verdict == "failed":
+        raise CliError(f"design.solver: {res.solver} failed ({res.status}); no answer "
+                       "(try another design.solver or design.margin)")
 
 
 def _settings(scn, args):

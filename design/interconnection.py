@@ -43,7 +43,8 @@ from etpc.steady_state import k_w_steady_state
 
 from .hinf import fir_hinf_norm
 
-__all__ = ["DesignError", "CHANNELS", "PRINTED_VARIANTS", "Lemma2Structure", "lemma2_structure",
+__all__ = ["DesignError", "CHANNELS", "ChannelLayout", "channel_layout", "PRINTED_VARIANTS",
+           "Lemma2Structure", "lemma2_structure",
            "InterconnectedModel", "interconnected_model", "ms_blocks", "check_bounds",
            "check_sigma", "check_beta", "pi_taps", "active_channels", "restrict"]
 
@@ -134,10 +135,9 @@ class Lemma2Structure:
         return self.ca_bounds[1] - self.ca_bounds[0]
 
     def dims(self):
-        """Sizes: ξ, each w̄ channel and each ȳ channel."""
+        """Sizes of ξ, w and y_s (w̄ and ȳ: :func:`channel_layout`)."""
         p = self.plant
-        return {"xi": 2 * p.n + p.m + p.r, "wbar": (p.m, p.m, p.p, p.n),
-                "ybar": (p.m, p.m, p.p, p.m), "w": p.q, "ys": p.ps}
+        return {"xi": 2 * p.n + p.m + p.r, "w": p.q, "ys": p.ps}
 
 
 def lemma2_structure(plant, sc_bounds, ca_bounds):
@@ -223,11 +223,73 @@ def ms_blocks(structure, K, L, Kw, sigma_u, sigma_y, variant=()):
             "Cs": Cs, "Ds": Ds}
 
 
-def _channel_index(sizes, channels):
-    """Indices of the listed channels in a stacked vector with per-channel ``sizes``."""
-    starts = np.concatenate([[0], np.cumsum(sizes)])
-    return np.concatenate([[]] + [np.arange(starts[i], starts[i + 1])
-                                  for i, c in enumerate(CHANNELS) if c in channels]).astype(int)
+@dataclass(frozen=True)
+class ChannelLayout:
+    """Where each active channel sits in w̄ and ȳ: the one definition of the stacking.
+
+    The full vectors hold every channel of :data:`CHANNELS` in that order, with sizes
+    w̄ = (w_d: m, η: m, ρ̃: p, ν: n) and ȳ = (u_d: m, ũ: m, y: p, u_d: m); the active vectors
+    keep only ``channels``, in the same order.
+
+    Examples
+    --------
+    >>> lay = ChannelLayout(("eta", "rho", "nu"), {"w_d": 1, "eta": 1, "rho": 1, "nu": 2},
+    ...                     {"w_d": 1, "eta": 1, "rho": 1, "nu": 1})
+    >>> lay.wbar_slice("nu"), lay.ybar_slice("nu"), lay.n_wbar, lay.n_ybar
+    (slice(2, 4, None), slice(2, 3, None), 4, 3)
+    """
+
+    channels: tuple
+    wbar_sizes: dict
+    ybar_sizes: dict
+
+    @staticmethod
+    def _slices(sizes, names):
+        out, start = {}, 0
+        for c in names:
+            out[c] = slice(start, start + sizes[c])
+            start += sizes[c]
+        return out
+
+    def wbar_slice(self, name):
+        """Columns of channel ``name`` in the active w̄."""
+        return self._slices(self.wbar_sizes, self.channels)[name]
+
+    def ybar_slice(self, name):
+        """Rows of channel ``name`` in the active ȳ."""
+        return self._slices(self.ybar_sizes, self.channels)[name]
+
+    @property
+    def n_wbar(self):
+        return sum(self.wbar_sizes[c] for c in self.channels)
+
+    @property
+    def n_ybar(self):
+        return sum(self.ybar_sizes[c] for c in self.channels)
+
+    def _full_index(self, sizes):
+        full = self._slices(sizes, CHANNELS)
+        return np.concatenate([[]] + [np.arange(full[c].start, full[c].stop)
+                                      for c in self.channels]).astype(int)
+
+    def wbar_index(self):
+        """Indices of the active w̄ entries in the full four-channel w̄."""
+        return self._full_index(self.wbar_sizes)
+
+    def ybar_index(self):
+        """Indices of the active ȳ entries in the full four-channel ȳ."""
+        return self._full_index(self.ybar_sizes)
+
+
+def channel_layout(plant, channels=CHANNELS):
+    """:class:`ChannelLayout` of ``plant`` for the active ``channels``."""
+    bad = sorted(set(channels) - set(CHANNELS))
+    if bad:
+        raise DesignError(f"channels: unknown {bad[0]!r}; accepts {', '.join(CHANNELS)}")
+    m, p, n = plant.m, plant.p, plant.n
+    return ChannelLayout(tuple(c for c in CHANNELS if c in channels),
+                         {"w_d": m, "eta": m, "rho": p, "nu": n},
+                         {"w_d": m, "eta": m, "rho": p, "nu": m})
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,6 +317,11 @@ class InterconnectedModel:
     channels: tuple
     blocks: dict
 
+    @property
+    def layout(self):
+        """:class:`ChannelLayout` of the active channels."""
+        return channel_layout(self.structure.plant, self.channels)
+
     def delay_index(self, d):
         h1, h2 = self.structure.sc_bounds
         if not h1 <= d <= h2:
@@ -275,9 +342,8 @@ class InterconnectedModel:
 
 def restrict(blocks, structure, channels):
     """Keep the w̄ columns and ȳ rows of the active ``channels``."""
-    dims = structure.dims()
-    wi = _channel_index(dims["wbar"], channels)
-    yi = _channel_index(dims["ybar"], channels)
+    lay = channel_layout(structure.plant, channels)
+    wi, yi = lay.wbar_index(), lay.ybar_index()
     out = dict(blocks)
     out["G"] = blocks["G"][:, :, wi]
     out["H"] = blocks["H"][yi]

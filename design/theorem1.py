@@ -14,9 +14,12 @@ with the last blocks as corrected in notes 2; the trigger weights are Ω_u, Ω_y
 
 Solving in practice (notes 9b): the problem is first put in coordinates where the nominal loop's
 Lyapunov matrix is I, solved, put in coordinates where that solution's X is I (a congruence),
-and solved again; the returned point is then re-checked in the original coordinates with no
-margin. A solver status other than ``optimal`` or a point that fails the re-check is reported
-as not feasible, with the status; γ is then None, never a number.
+and solved again (margins relative to the scale of each block, ρ's included). At the returned
+X and multipliers, ρ is then lowered to the smallest value for which every Θ_d is negative
+definite in the original coordinates with no margin (:func:`smallest_rho`, a Schur complement),
+and that point is re-checked: the reported γ is the one the re-check certifies. The verdict is
+``feasible`` only then, ``infeasible`` only on the solver's infeasibility certificate, and
+``failed`` otherwise (a solver failure is never "infeasible"); γ is None unless feasible.
 """
 
 from __future__ import annotations
@@ -27,11 +30,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import block_diag, solve_discrete_lyapunov
 
-from .interconnection import check_beta
+from .hinf import hinf_norm
+from .interconnection import channel_layout, check_beta
 from .lmi import SOLVERS, AffineLMIProblem, SymPacking, affine_coefficients, sym_sqrt
 
 __all__ = ["Theorem1Result", "Theorem1Problem", "theorem1", "theta_matrices",
-           "DEFAULT_SOLVER", "MULTIPLIER_NAMES"]
+           "DEFAULT_SOLVER", "MULTIPLIER_NAMES", "VERDICTS", "smallest_rho"]
 
 #: "auto" tries these in turn until one returns a verified point (docs/design.md): Clarabel was
 #: the fastest on Examples 1 and 2 (benchmarks/bench_design.py), CVXOPT succeeds on some
@@ -44,16 +48,26 @@ MAX_SOLVES = 3
 MULTIPLIER_NAMES = {"w_d": "S", "eta": "Omega_u", "rho": "Omega_y"}
 
 
+#: Verdicts of :class:`Theorem1Result`: a solver failure is never reported as infeasible.
+VERDICTS = ("feasible", "infeasible", "failed")
+
+
 @dataclass
 class Theorem1Result:
     """Outcome of Theorem 1 (Remark 4) for one gain set.
 
     Attributes
     ----------
+    verdict : str
+        ``feasible`` (a point passed the no-margin re-check), ``infeasible`` (the solver
+        returned an infeasibility certificate) or ``failed`` (anything else: inaccurate
+        statuses, solver errors, points that fail the re-check): not an answer.
     feasible : bool
-        Solver status ``optimal`` and the point passed the no-margin re-check.
+        ``verdict == "feasible"``.
     gamma, rho : float or None
-        H∞ level γ = √ρ; None unless feasible.
+        Certified H∞ level: ρ = γ² is the smallest value for which every Θ_d is negative
+        definite, with no margin, at the returned X and multipliers (:func:`smallest_rho`,
+        re-checked); None unless feasible. ``solver_gamma`` is the solver's own √ρ.
     P : ndarray or None
         The paper's P (ξᵀP⁻¹ξ is the Lyapunov function); ``lyapunov`` is P⁻¹.
     Omega_u, Omega_y, S : ndarray or None
@@ -64,10 +78,17 @@ class Theorem1Result:
     solve_s : float
         Time spent inside the solver (all solves); ``wall_s`` includes cvxpy's work.
     worst_eig : float or None
-        Largest eigenvalue of the Θ_d over d at the returned point (original coordinates).
+        Largest eigenvalue over every block (Θ_d, −X, −multipliers) of the certificate.
+    certificate : dict or None
+        The re-check at the returned point (:meth:`Theorem1Problem.certify`), in the
+        coordinates of the solve that produced it: ``theta_max_eig`` (largest eigenvalue of
+        each Θ_d, in delay order), ``tolerance`` (the rounding allowance each is below),
+        ``lyapunov_min_eig``, ``multiplier_min_eig`` (per multiplier); and, for information,
+        the same Θ_d and X eigenvalues in the original coordinates (``*_original``), where
+        rounding is of order ε_mach ‖Θ_d‖.
     """
 
-    feasible: bool
+    verdict: str
     gamma: float | None
     rho: float | None
     P: np.ndarray | None
@@ -86,28 +107,34 @@ class Theorem1Result:
     channels: tuple
     mu: float
     worst_eig: float | None = None
+    solver_gamma: float | None = None
+    certificate: dict | None = None
     solves: list = field(default_factory=list)
+
+    @property
+    def feasible(self):
+        return self.verdict == "feasible"
 
     def as_dict(self):
         """JSON-ready summary (the keys of ``etpc design analyze --json``)."""
         mat = lambda M: None if M is None else np.asarray(M).tolist()  # noqa: E731
-        return {"feasible": self.feasible, "gamma": self.gamma, "rho": self.rho,
+        return {"verdict": self.verdict, "feasible": self.feasible, "gamma": self.gamma,
+                "rho": self.rho, "solver_gamma": self.solver_gamma,
                 "beta": self.beta, "sigma_u": self.sigma_u, "sigma_y": self.sigma_y,
                 "omega_u": mat(self.Omega_u), "omega_y": mat(self.Omega_y), "S": mat(self.S),
-                "status": self.status, "solver": self.solver, "solve_s": self.solve_s,
-                "wall_s": self.wall_s, "worst_eig": self.worst_eig, "sc_delays": list(self.delays),
+                "status": self.status, "solver": self.solver, "solves": list(self.solves),
+                "solve_s": self.solve_s, "wall_s": self.wall_s, "worst_eig": self.worst_eig,
+                "certificate": self.certificate, "sc_delays": list(self.delays),
                 "channels": list(self.channels), "mu": self.mu, "P": mat(self.P)}
 
 
-def _weights(channels, mults, dims):
-    """(W_w̄, W_ȳ): multiplier blocks on w̄ and ȳ for the active channels."""
-    sizes_w = dict(zip(("w_d", "eta", "rho", "nu"), dims["wbar"]))
-    sizes_y = dict(zip(("w_d", "eta", "rho", "nu"), dims["ybar"]))
+def _weights(layout, mults):
+    """(W_w̄, W_ȳ): multiplier blocks on w̄ and ȳ for the active channels of ``layout``."""
     ww, wy = [], []
-    for c in channels:
+    for c in layout.channels:
         if c == "nu":
-            ww.append(np.eye(sizes_w[c]))
-            wy.append(np.eye(sizes_y[c]))
+            ww.append(np.eye(layout.wbar_sizes[c]))
+            wy.append(np.eye(layout.ybar_sizes[c]))
         else:
             M = mults[MULTIPLIER_NAMES[c]]
             ww.append(M)
@@ -116,12 +143,12 @@ def _weights(channels, mults, dims):
     return block_diag(empty, *ww), block_diag(empty, *wy)
 
 
-def theta_matrices(blocks, dims, channels, X, mults, rho, beta, T=None):
+def theta_matrices(blocks, dims, layout, X, mults, rho, beta, T=None):
     """Θ_d of the module docstring for every d, in coordinates ξ = T ξ' (X is then X')."""
     nx = dims["xi"]
     T = np.eye(nx) if T is None else T
     Tinv = np.linalg.inv(T)
-    Ww, Wy = _weights(channels, mults, dims)
+    Ww, Wy = _weights(layout, mults)
     N = np.hstack([blocks["H"] @ T, blocks["D"], blocks["J"]])
     Ns = np.hstack([blocks["Cs"] @ T, blocks["Ds"], np.zeros((blocks["Cs"].shape[0],
                                                                blocks["J"].shape[1]))])
@@ -131,6 +158,22 @@ def theta_matrices(blocks, dims, channels, X, mults, rho, beta, T=None):
         M = Tinv @ np.hstack([A @ T, G, blocks["F"]])
         out.append(M.T @ X @ M + const)
     return out
+
+
+def smallest_rho(thetas, q):
+    """Smallest ρ with every Θ_d(ρ) ≺ 0 when Θ_d(ρ) = thetas[d] − ρ diag(0, I_q) (Schur).
+
+    Θ_d(ρ) ≺ 0 ⇔ Q_d ≺ 0 and ρ > λ_max(R_d − S_dᵀ Q_d⁻¹ S_d) for Θ_d(0) = [[Q, S], [Sᵀ, R]];
+    ``inf`` when some Q_d is not negative definite (no ρ works at this X and multipliers).
+    """
+    worst = -np.inf
+    for M in thetas:
+        M = 0.5 * (M + M.T)
+        Q, S, R = M[:-q, :-q], M[:-q, -q:], M[-q:, -q:]
+        if np.linalg.eigvalsh(Q).max() >= 0:
+            return float("inf")
+        worst = max(worst, float(np.linalg.eigvalsh(R - S.T @ np.linalg.solve(Q, S)).max()))
+    return worst
 
 
 class Theorem1Problem:
@@ -147,6 +190,7 @@ class Theorem1Problem:
         self.structure = structure
         self.channels = tuple(channels)
         self.dims = structure.dims()
+        self.layout = channel_layout(structure.plant, self.channels)
         p = structure.plant
         msize = {"S": p.m, "Omega_u": p.m, "Omega_y": p.p}
         self.mult_names = [MULTIPLIER_NAMES[c] for c in self.channels if c != "nu"]
@@ -154,21 +198,17 @@ class Theorem1Problem:
         entries += [(name, (msize[name],) * 2, True) for name in self.mult_names]
         entries += [("rho", (1, 1), False)]
         self.packing = SymPacking(entries)
-        nth = self.dims["xi"] + sum(self._wbar_sizes()) + self.dims["w"]
+        nth = self.dims["xi"] + self.layout.n_wbar + self.dims["w"]
         self.block_sizes = [nth] * len(structure.delays) + [self.dims["xi"]] + \
             [msize[name] for name in self.mult_names]
         self.lmi = AffineLMIProblem(self.packing.size, self.block_sizes)
         self.objective = np.zeros(self.packing.size)
         self.objective[self.packing.slice("rho")] = 1.0
 
-    def _wbar_sizes(self):
-        sizes = dict(zip(("w_d", "eta", "rho", "nu"), self.dims["wbar"]))
-        return [sizes[c] for c in self.channels]
-
     def evaluate(self, blocks, beta, x, T=None):
         """Every LMI block at the packed point ``x`` (Θ_d ≺ 0, −X ≺ 0, −multipliers ≺ 0)."""
         v = self.packing.unpack(x)
-        mats = theta_matrices(blocks, self.dims, self.channels, v["X"], v, float(v["rho"][0, 0]),
+        mats = theta_matrices(blocks, self.dims, self.layout, v["X"], v, float(v["rho"][0, 0]),
                               beta, T)
         return mats + [-v["X"]] + [-v[name] for name in self.mult_names]
 
@@ -177,12 +217,57 @@ class Theorem1Problem:
         return max(float(np.linalg.eigvalsh(0.5 * (M + M.T)).max())
                    for M in self.evaluate(blocks, beta, x, T))
 
-    def _solve_in(self, blocks, beta, T, margin, pd_margin, solver, options):
+    def certify(self, blocks, beta, x, T):
+        """``(x', certificate)``: ρ of ``x`` lowered to the smallest certified value.
+
+        ``x`` is a solver point in the coordinates ξ = T ξ' of its solve (where X' is near I;
+        a congruence, so definiteness is the same as in the original coordinates, and rounding
+        is far smaller than there). At its X' and multipliers ρ is set to
+        :func:`smallest_rho` × (1 + ε) for the smallest ε in 1e−10 … 1e−5 for which every
+        Θ_d has all eigenvalues below −tol (tol = 64 ε_mach max_d ‖Θ_d‖, the rounding of the
+        eigenvalues), with X' and the multipliers positive definite; None when none passes.
+        ``x'`` is returned in the original coordinates.
+        """
+        v = self.packing.unpack(x)
+        q = self.dims["w"]
+        mults = [v[name] for name in self.mult_names]
+        pos = [float(np.linalg.eigvalsh(0.5 * (M + M.T)).min()) for M in [v["X"]] + mults]
+        if min(pos) <= 0:
+            return None
+        base = theta_matrices(blocks, self.dims, self.layout, v["X"], v, 0.0, beta, T)
+        rho_min = smallest_rho(base, q)
+        if not np.isfinite(rho_min):
+            return None
+        tol = 64 * np.finfo(float).eps * max(np.linalg.norm(M, 2) for M in base)
+        wblock = np.zeros(base[0].shape[0])
+        wblock[-q:] = 1.0
+        for eps in 10.0 ** np.arange(-10, -4):
+            rho = rho_min * (1 + eps) + eps * tol
+            worst = [float(np.linalg.eigvalsh(0.5 * (M + M.T) - rho * np.diag(wblock)).max())
+                     for M in base]
+            if max(worst) < -tol:
+                v["rho"] = np.array([[rho]])
+                x_orig = self._original_point(self.packing.pack(v), T)
+                orig = [float(np.linalg.eigvalsh(0.5 * (M + M.T)).max())
+                        for M in self.evaluate(blocks, beta, x_orig)[:len(base)]]
+                Xo = self.packing.unpack(x_orig)["X"]
+                cert = {"theta_max_eig": worst, "tolerance": float(tol),
+                        "lyapunov_min_eig": pos[0],
+                        "multiplier_min_eig": dict(zip(self.mult_names, pos[1:])),
+                        "rho_relative_slack": float(eps),
+                        "theta_max_eig_original": orig,
+                        "lyapunov_min_eig_original": float(np.linalg.eigvalsh(Xo).min())}
+                return x_orig, cert
+        return None
+
+    def _solve_in(self, blocks, beta, T, margin, pd_margin, solver, options, rho_scale):
         F0, F = affine_coefficients(lambda x: self.evaluate(blocks, beta, x, T),
                                     self.packing.size)
         nth = len(self.structure.delays)
         for j, s in enumerate(self.block_sizes):
-            F0[j] = F0[j] + (margin if j < nth else pd_margin) * np.eye(s).ravel()
+            # Θ_d scales with ρ (divide it by ρ̂ and every unknown, ρ included, by ρ̂: the same
+            # LMI with y_s/√ρ̂), so its margin is relative to ρ̂; an absolute one inflates small γ.
+            F0[j] = F0[j] + (margin * rho_scale if j < nth else pd_margin) * np.eye(s).ravel()
         return self.lmi.solve(self.objective, F0, F, solver, **options)
 
     def solve(self, model, beta, solver=DEFAULT_SOLVER, margin=1e-7, pd_margin=1e-7,
@@ -197,8 +282,10 @@ class Theorem1Problem:
         solver : str
             ``"auto"`` (:data:`AUTO_ORDER`) or one of :data:`design.lmi.SOLVERS`.
         margin, pd_margin : float
-            Strictness margins: Θ_d ≼ −margin·I and X, multipliers ≽ pd_margin·I, both in the
-            scaled coordinates of each solve (where X is near I).
+            Relative strictness margins of the solves: Θ_d ≼ −margin·ρ̂·I with ρ̂ the scale of
+            ρ (the squared H∞ norm of M_S's w → y_s channel, then the previous solve's ρ),
+            and X, multipliers ≽ pd_margin·I, in the scaled coordinates of each solve (where
+            X is near I). The reported γ does not carry them (:meth:`certify`).
         options : dict, optional
             Passed to the solver through cvxpy.
 
@@ -221,21 +308,31 @@ class Theorem1Problem:
                 break
         return self._result(model, beta, name, solves, best, time.perf_counter() - t0)
 
+    def _rho_scale(self, blocks):
+        """Scale of ρ before any solve: ‖w → y_s‖∞² of M_S with w̄ = 0 (1 if unusable)."""
+        A = blocks["A"][len(blocks["A"]) // 2]
+        if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+            return 1.0
+        g = hinf_norm(A, blocks["F"], blocks["Cs"], tol=1e-6)
+        return g ** 2 if g > 0 else 1.0
+
     def _solve_with(self, blocks, beta, solver, margin, pd_margin, options, solves):
-        """Up to :data:`MAX_SOLVES` solves with congruences; the verified optimal point."""
+        """Up to :data:`MAX_SOLVES` solves with congruences; the best certified point."""
         T = self._initial_coordinates(blocks["A"], beta)
+        rho_scale = self._rho_scale(blocks)
         best = None
-        for i in range(MAX_SOLVES):
-            out = self._solve_in(blocks, beta, T, margin, pd_margin, solver, options)
+        for _ in range(MAX_SOLVES):
+            out = self._solve_in(blocks, beta, T, margin, pd_margin, solver, options, rho_scale)
             solves.append(out)
             if out.x is None:
                 break
-            X_orig = self._original_point(out.x, T)
-            worst = self.check(blocks, beta, X_orig)
-            if out.status == "optimal" and worst < 0:
-                best = (X_orig, worst)
-                if i >= 1:
-                    break
+            solver_rho = float(self.packing.unpack(out.x)["rho"][0, 0])
+            cert = self.certify(blocks, beta, out.x, T) if out.status == "optimal" else None
+            if cert is not None:
+                rho = float(self.packing.unpack(cert[0])["rho"][0, 0])
+                if best is None or rho < best[3]:
+                    best = (cert[0], cert[1], solver_rho, rho)
+            rho_scale = max(solver_rho, np.finfo(float).tiny)
             # Congruence: coordinates in which this solution's X is I (notes 9b), only from a
             # point whose X is safely positive definite (SCS can return indefinite ones).
             Xp = self.packing.unpack(out.x)["X"]
@@ -267,18 +364,25 @@ class Theorem1Problem:
                       delays=self.structure.delays, channels=self.channels,
                       mu=self.structure.mu, solves=[o.status for o in solves])
         if best is None:
+            statuses = [o.status for o in solves]
             last = solves[-1]
             status = last.status
             if last.x is not None and status == "optimal":
                 status = "invalid: the solver's point violates the LMIs without margin"
-            return Theorem1Result(False, None, None, None, None, None, None, None, status,
+            # Only a solver's infeasibility certificate is an answer; all else is a failure.
+            verdict = "infeasible" if "infeasible" in statuses else "failed"
+            if verdict == "infeasible":
+                status = "infeasible"
+            return Theorem1Result(verdict, None, None, None, None, None, None, None, status,
                                   **common)
-        x, worst = best
+        x, cert, solver_rho, rho = best
         v = self.packing.unpack(x)
-        rho = float(v["rho"][0, 0])
-        return Theorem1Result(True, float(np.sqrt(rho)), rho, np.linalg.inv(v["X"]), v["X"],
-                              v.get("Omega_u"), v.get("Omega_y"), v.get("S"), "optimal",
-                              worst_eig=worst, **common)
+        worst = max(max(cert["theta_max_eig"]), -cert["lyapunov_min_eig"],
+                    *(-e for e in cert["multiplier_min_eig"].values()))
+        return Theorem1Result("feasible", float(np.sqrt(rho)), rho, np.linalg.inv(v["X"]),
+                              v["X"], v.get("Omega_u"), v.get("Omega_y"), v.get("S"), "optimal",
+                              worst_eig=float(worst), solver_gamma=float(np.sqrt(solver_rho)),
+                              certificate=cert, **common)
 
 
 def theorem1(model, beta, solver=DEFAULT_SOLVER, margin=1e-7, pd_margin=1e-7, options=None):

@@ -42,9 +42,9 @@ def test_ccl_returns_a_verified_better_design(example1, designed):
                                  (2, 2), res.sigma_u, res.sigma_y)
     again = theorem1(model, res.beta)
     assert again.feasible and again.gamma == pytest.approx(res.gamma, rel=1e-4)
-    # K_w stays on the steady-state condition (notes 5).
+    # K_w stays on the steady-state condition (notes 5), checked on the plant itself.
     art = artstein(plant.A, plant.B, 2, 2)
-    assert np.allclose(res.Kw, k_w_steady_state(plant, art.k_z(res.K), art))
+    assert plant_steady_ys(plant, art, res.K, res.Kw) < 1e-10
 
 
 def test_ccl_step_is_affine_and_compiled_once(example1, designed):
@@ -61,13 +61,31 @@ def test_ccl_step_is_affine_and_compiled_once(example1, designed):
     assert compiled.is_dpp() and step.lmi.problem is compiled
 
 
-def test_steady_state_maps_match_etpc(example1):
+def plant_steady_ys(plant, art, K, Kw):
+    """max |C_s x_∞| per unit ω relative to K_w = 0, from the plant's own equations.
+
+    With u constant the plant is x = A x + B u + F ω (any CA delay) and the predictor (12)
+    gives z = x + Γ₁ u, so u = K_z (x + Γ₁ u) + K_w ω: no B̃ and no steady-state code used.
+    """
+    n, m = plant.n, plant.m
+    Kz = art.k_z(K)
+    M = np.block([[np.eye(n) - plant.A, -plant.B], [-Kz, np.eye(m) - Kz @ art.Gamma1]])
+
+    def ys(kw):
+        sol = np.linalg.solve(M, np.vstack([plant.F, kw]))
+        return plant.Cs @ sol[:n]
+    return float(np.abs(ys(Kw)).max() / np.abs(ys(np.zeros_like(Kw))).max())
+
+
+def test_steady_state_maps_reject_on_the_plant(example1):
     plant, gains = example1
     for h in ((2, 2), (1, 4)):
         art = artstein(plant.A, plant.B, *h)
         Z, U = steady_state_maps(plant, art)
         for K in (gains.K, dlqr_gain(plant)):
-            assert np.allclose(U - art.k_z(K) @ Z, k_w_steady_state(plant, art.k_z(K), art))
+            assert plant_steady_ys(plant, art, K, U - art.k_z(K) @ Z) < 1e-10
+            assert plant_steady_ys(plant, art, K, k_w_steady_state(plant, art.k_z(K), art)) \
+                < 1e-10
 
 
 def test_step_i_helpers(example1):
@@ -89,7 +107,14 @@ def test_cli_analyze_json(capsys):
     for key in ("feasible", "gamma", "beta", "sigma_u", "sigma_y", "omega_u", "omega_y",
                 "status", "solve_s"):
         assert key in out
-    assert out["feasible"] and out["gamma"] >= out["hinf_lower_bound"]
+    assert out["feasible"] and out["verdict"] == "feasible"
+    assert out["gamma"] == pytest.approx(4.057409, rel=1e-4)   # PINNED_GAMMA, theorem1 tests
+    # The honest names: the real loop's exact norm (0.2102) and M_S with w̄ = 0 (0.2244).
+    assert out["hinf_closed_loop"] == pytest.approx(0.2102, abs=1e-3)
+    assert out["hinf_delta_zero"] == pytest.approx(0.2244, abs=1e-3)
+    assert out["gamma"] >= max(out["hinf_closed_loop"], out["hinf_delta_zero"])
+    assert out["k_w_condition"] < 1e3 and out["warnings"] == []
+    assert max(out["certificate"]["theta_max_eig"]) < 0
 
 
 @pytest.mark.parametrize("args,msg", [

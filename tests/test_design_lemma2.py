@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from etpc.design.hinf import fir_hinf_norm
 from etpc.design.interconnection import interconnected_model
 from etpc.design.signals import lemma2_signals, replay
 from etpc.runner import build_run, gains_from
@@ -77,7 +76,22 @@ def test_pi_fir_matches_the_artstein_sums():
     assert np.allclose(Pi, sig["Pi"], atol=1e-12)
     # μ is the H∞ norm of that FIR: no input of the run is amplified more.
     assert np.linalg.norm(Pi) <= ms.structure.mu * np.linalg.norm(u_d) * (1 + 1e-9)
-    assert ms.structure.mu == pytest.approx(fir_hinf_norm(taps))
+    # ... and it is attained: the FIR's frequency response on a dense grid (numpy, not
+    # design.hinf) peaks at μ.
+    lags = np.arange(1, len(taps) + 1)
+    resp = np.tensordot(np.exp(-1j * np.outer(np.linspace(0, np.pi, 20001), lags)), taps, 1)
+    assert np.linalg.norm(resp, 2, axis=(1, 2)).max() == pytest.approx(ms.structure.mu,
+                                                                        rel=1e-6)
+
+
+def test_mu_of_example1_is_the_norm_of_its_single_tap():
+    """h^CA = (2, 2): Π_k = A⁻¹B u_{d,k−1} (notes 4), so μ = ‖A⁻¹B‖₂ exactly."""
+    scn = load_scenario("example1")
+    parts = build_run(scn, "proposed")
+    ms = interconnected_model(parts.plant, gains_from(scn), (2, 2), (2, 2), 1e-3, 1e-3)
+    p = parts.plant
+    assert ms.structure.mu == pytest.approx(np.linalg.norm(np.linalg.solve(p.A, p.B), 2),
+                                            rel=1e-12)
 
 
 @pytest.mark.parametrize("name", ["example1", "example2"])
