@@ -22,7 +22,7 @@ from .hinf import hinf_norm
 __all__ = ["closed_loop_system", "gamma_lower_bounds"]
 
 
-def closed_loop_system(model, i):
+def closed_loop_system(model, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of w → y_s for the i-th SC delay with ν = Π/μ and the other w̄ zero.
 
     State [ξ; u_{d,k−1}; …; u_{d,k−F}] with F = len(Π taps); u_{d,k} is M_S's u_d output
@@ -52,7 +52,7 @@ def closed_loop_system(model, i):
     return Aa, Ba, Ca
 
 
-def gamma_lower_bounds(model):
+def gamma_lower_bounds(model) -> dict[str, float]:
     """``{"closed_loop": ..., "delta_zero": ...}``: the two exact lower bounds on γ.
 
     Examples

@@ -34,7 +34,8 @@ class HinfBounds(NamedTuple):
     theta: float
 
 
-def frequency_response(A, B, C, D, theta):
+def frequency_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                       theta: float) -> np.ndarray:
     """G(e^{jθ}) = C (e^{jθ} I − A)^{−1} B + D."""
     eye = np.eye(A.shape[0])
     return C @ np.linalg.solve(np.exp(1j * theta) * eye - A, B) + D
@@ -59,7 +60,7 @@ def _crossings(A, B, C, D, gamma, circle_tol):
     return np.sort(np.abs(np.angle(on)))
 
 
-def hinf_bounds(A, B, C, D=None, tol=1e-10, max_iter=50):
+def hinf_bounds(A, B, C, D=None, tol: float = 1e-10, max_iter: int = 50) -> HinfBounds:
     """Lower and upper bound on the H∞ norm, ``upper <= lower (1 + 2 tol)`` on return.
 
     Parameters
@@ -115,7 +116,7 @@ def hinf_bounds(A, B, C, D=None, tol=1e-10, max_iter=50):
     raise ValueError(f"hinf_bounds: no convergence in {max_iter} iterations")
 
 
-def hinf_norm(A, B, C, D=None, tol=1e-10):
+def hinf_norm(A, B, C, D=None, tol: float = 1e-10) -> float:
     """H∞ norm of x⁺ = A x + B w, y = C x + D w (``inf`` when A is not Schur).
 
     Returns the attained lower value of :func:`hinf_bounds` (within ``tol`` relative).
@@ -131,7 +132,7 @@ def hinf_norm(A, B, C, D=None, tol=1e-10):
     return hinf_bounds(A, B, C, D, tol).lower
 
 
-def fir_hinf_norm(taps, tol=1e-10):
+def fir_hinf_norm(taps, tol: float = 1e-10) -> float:
     """H∞ norm of the FIR operator v_k = Σ_f taps[f-1] u_{k-f} (a shift-register realization).
 
     Parameters

@@ -281,7 +281,7 @@ class ChannelLayout:
         return self._full_index(self.ybar_sizes)
 
 
-def channel_layout(plant, channels=CHANNELS):
+def channel_layout(plant, channels: tuple = CHANNELS) -> ChannelLayout:
     """:class:`ChannelLayout` of ``plant`` for the active ``channels``."""
     bad = sorted(set(channels) - set(CHANNELS))
     if bad:

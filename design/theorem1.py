@@ -160,7 +160,7 @@ def theta_matrices(blocks, dims, layout, X, mults, rho, beta, T=None):
     return out
 
 
-def smallest_rho(thetas, q):
+def smallest_rho(thetas: list, q: int) -> float:
     """Smallest ρ with every Θ_d(ρ) ≺ 0 when Θ_d(ρ) = thetas[d] − ρ diag(0, I_q) (Schur).
 
     Θ_d(ρ) ≺ 0 ⇔ Q_d ≺ 0 and ρ > λ_max(R_d − S_dᵀ Q_d⁻¹ S_d) for Θ_d(0) = [[Q, S], [Sᵀ, R]];

@@ -75,7 +75,8 @@ def _equilibrate(M, sweeps=8):
     return 2.0 ** np.round(np.log2(r)), 2.0 ** np.round(np.log2(c))
 
 
-def steady_state_maps(plant, art, least_squares: bool = False):
+def steady_state_maps(plant, art, least_squares: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, float]:
     """(Z, U, condition) with z_∞ = Z ω, u_∞ = U ω for every K: the joint steady-state solve.
 
     The steady state per unit ω, (I − A) z − B̃ u = F ω and C_s (z − Γ₁ u) = 0, is one
