@@ -2,7 +2,7 @@
 
 Theorem 1 bounds ‖y_s‖ ≤ γ ‖w‖ for every w̄ its multipliers admit; at a constant SC delay d,
 every choice of w̄ below is admissible and gives an LTI system whose exact H∞ norm
-(:func:`design.hinf.hinf_norm`) γ can therefore not undercut (docs/theory.md, section 9):
+(:func:`design.hinf.hinf_norm`) γ can therefore not undercut (docs/theory.md §9):
 
 * ``closed_loop``: w̄ = (0, 0, 0, Π/μ), the loop closed with the true Π of (67) (an FIR of u_d,
   carried in a u_d history). With σ = 0 and a constant CA delay (τ_CA = 0) this *is* the real

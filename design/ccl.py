@@ -328,7 +328,7 @@ def _iteration(number, state, deltas, plant, analysis, step, build, settings, so
     if not 0 < tbeta <= 1:
         entry["ccl_status"] = "skipped: target out of range"
         return entry
-    # Coordinates in which the current verified Lyapunov matrix is I (notes 9b).
+    # Coordinates in which the current verified Lyapunov matrix is I (docs/theory.md §9b).
     T = sym_sqrt(current.lyapunov, inverse=True)
     lin = {"X": np.eye(len(T)), "Y": np.eye(len(T))}
     if current.Omega_y is not None and "Omega_y" in step.mults:

@@ -1,4 +1,4 @@
-"""Step (i) of the CCL algorithm: starting gains K, ℒ and K_w (Section 5.1, notes 5).
+"""Step (i) of the CCL algorithm: starting gains K, ℒ and K_w (Section 5.1, docs/theory.md §5).
 
 K makes A + BK Schur (discrete LQR or pole placement), ℒ makes 𝒜 − ℒ𝒞 Schur (pole placement
 on the dual pair), and K_w nulls the steady-state effect of a step disturbance on y_s, with the
@@ -83,13 +83,13 @@ def placed_observer(plant, poles):
 
 
 def steady_state_k_w(plant, K, ca_bounds):
-    """K_w of notes 5 for state feedback K and CA bounds (h_1, h_2)."""
+    """K_w of docs/theory.md §5 for state feedback K and CA bounds (h_1, h_2)."""
     art = artstein(plant.A, plant.B, *check_bounds(ca_bounds, "network.ca.bounds"))
     return k_w_steady_state(plant, art.k_z(as_matrix(K, "K", plant.m, plant.n)), art)
 
 
 def steady_state_maps(plant, art):
-    """(Z, U) with K_w = U − K_z Z the steady-state K_w for every K (docs/theory.md, section 5).
+    """(Z, U) with K_w = U − K_z Z the steady-state K_w for every K (docs/theory.md §5).
 
     The joint steady-state solve of :func:`etpc.steady_state.steady_state_maps`; K_w is then
     affine in K, which is what lets the CCL keep K_w on its steady-state value.

@@ -13,7 +13,7 @@ value found, read off the unit-circle eigenvalues of the pencil (the frequencies
 lies on the circle the level is an upper bound. The lower value is σ_max at an actual
 frequency, so it never exceeds the norm (up to rounding); the gap to the upper value is below
 the relative tolerance. Used for μ of Lemma 2 (the FIR u_d ↦ Π_k of (67)) and for the exact
-lower bounds on Theorem 1's γ (docs/theory.md, section 9).
+lower bounds on Theorem 1's γ (docs/theory.md §9).
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import eigvals
 
 __all__ = ["HinfBounds", "hinf_bounds", "hinf_norm", "fir_hinf_norm", "frequency_response"]
 
@@ -47,6 +46,9 @@ def _sigma(A, B, C, D, theta):
 
 def _crossings(A, B, C, D, gamma, circle_tol):
     """Angles θ ∈ [0, π] where γ is a singular value of G(e^{jθ}) (unit-circle eigenvalues)."""
+    # scipy only when a norm is computed: the CLI imports this package to build its parser.
+    from scipy.linalg import eigvals
+
     n, m = A.shape[0], B.shape[1]
     zn, znm = np.zeros((n, n)), np.zeros((n, m))
     E = np.block([[np.eye(n), zn, znm], [C.T @ C, A.T, C.T @ D],

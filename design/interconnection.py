@@ -1,4 +1,4 @@
-"""Lemma 2: the delay-free interconnected model M_S of (22)-(24), with the notes' corrections.
+"""Lemma 2: the delay-free model M_S of (22)-(24), with the corrections of docs/theory.md.
 
 The closed loop (1), (8)-(19) is written, exactly, as
 
@@ -8,23 +8,23 @@ The closed loop (1), (8)-(19) is written, exactly, as
 with ξ = [z; u_{k−1}; ē] (z the Artstein state (12), ē = z̄ − ẑ̄ the ESO error on z̄ = [z; χ]),
 d = d_k^SC the delay the ESO uses, w̄ = (w_d, η, ρ̃, ν) ∈ R^{m+m+p+n} and
 ȳ = (u_d, ũ, y, u_d) ∈ R^{m+m+p+m}. Each w̄ entry is bounded by the matching ȳ entry
-(Lemma 1, (60)-(64)), which is what Theorem 1 uses. Derivation of every block (notes 1-4b):
+(Lemma 1, (60)-(64)), which is what Theorem 1 uses. Every block (docs/theory.md §1-4b):
 
-* z row: z_{k+1} = A z + B̃ u + G w_d + F w (notes 3, G = (τ_CA/2) B) with
-  u = ũ + √σ_u η and ũ = 𝒦 ẑ̄ = K_z z − 𝒦 ē + K_w w, 𝒦 = [K_z, K_w C_w] (notes 1), which
+* z row: z_{k+1} = A z + B̃ u + G w_d + F w (docs/theory.md §3, G = (τ_CA/2) B) with
+  u = ũ + √σ_u η and ũ = 𝒦 ẑ̄ = K_z z − 𝒦 ē + K_w w, 𝒦 = [K_z, K_w C_w] (docs/theory.md §1), which
   holds when w = ω = C_w χ (Appendix B: ω_u = 0). Hence [A + B̃K_z, 0, −B̃𝒦], Ḡ row
   [G, √σ_u B̃, 0, 0], F̄ row F + B̃K_w.
 * u row (the u_{k−1} of ξ_{k+1}): u_k = K_z z − 𝒦 ē + K_w w + √σ_u η, so [K_z, 0, −𝒦],
-  Ḡ row [0, √σ_u I, 0, 0] (notes 4b; printed as zeros), F̄ row K_w.
+  Ḡ row [0, √σ_u I, 0, 0] (docs/theory.md §4b; printed as zeros), F̄ row K_w.
 * ē row: z̄_{k+1} = 𝒜 z̄ + ℬ̃ u + 𝒢 w_d with 𝒢 = [G; 0], and by (51) the ESO innovation
   (16) is e_k = 𝒞𝒜^{−d} ē_k − √σ_y ρ_{k−d}, ρ_j = (y_j − ỹ_j)/√σ_y (52) the sensor's
   hold error. So ē_{k+1} = (𝒜 − 𝒜^d ℒ 𝒞 𝒜^{−d}) ē + 𝒢 w_d + (τ_SC + 1)√σ_y 𝒜^d ℒ ρ̃ with
-  ρ̃_k = ρ_{k−d}/(τ_SC + 1) as in (59); the paper prints −τ_SC (notes 2) and a minus sign:
+  ρ̃_k = ρ_{k−d}/(τ_SC + 1) as in (59); the paper prints −τ_SC (docs/theory.md §2) and a minus sign:
   the sign is the one the trajectory test demands and is immaterial to Theorem 1 (Δ_ρ is any
   operator of norm ≤ 1; flipping it is a congruence that keeps every multiplier).
 * outputs: u_d = u_k − u_{k−1} = [K_z, −I, −𝒦] ξ + √σ_u η + K_w w; ũ = [K_z, 0, −𝒦] ξ + K_w w;
   y = C x = C z − C(Φ_k(h_1) + Φ_k(h_2)) = [C, −CΓ₁, 0] ξ + μ C ν with Φ sum = Γ₁ u_{k−1} − Π_k
-  (66)-(67), ν = Π/μ (notes 4; the paper prints +CΓ₁); y_s likewise with C_s.
+  (66)-(67), ν = Π/μ (docs/theory.md §4; the paper prints +CΓ₁); y_s likewise with C_s.
 * μ is the H∞ norm of the FIR u_d ↦ Π of (67), computed by :func:`design.hinf.fir_hinf_norm`.
 
 A channel that is identically zero is dropped from w̄ and ȳ (its multiplier would only add
@@ -49,7 +49,7 @@ __all__ = ["DesignError", "CHANNELS", "ChannelLayout", "channel_layout", "PRINTE
            "check_sigma", "check_beta", "pi_taps", "active_channels", "restrict"]
 
 CHANNELS = ("w_d", "eta", "rho", "nu")
-#: Printed forms of (24) the notes correct; selectable to find which one gives the paper's γ.
+#: Printed forms of (24) docs/theory.md corrects; selectable to find which one gives the paper's γ.
 PRINTED_VARIANTS = ("gamma1_sign", "rho_tau", "u_row_zero")
 
 
@@ -91,7 +91,7 @@ def check_beta(value):
 
 
 def pi_taps(A, B, h1, h2):
-    """Taps of the FIR Π_k = Σ_f taps[f−1] u_{d,k−f} of (67) (notes, section 4).
+    """Taps of the FIR Π_k = Σ_f taps[f−1] u_{d,k−f} of (67) (docs/theory.md §4).
 
     ``taps[f-1] = ½ Σ_{i=1,2} Σ_{j: j+f <= h_i−1} A^{−j−1} B``, f = 1 .. h_2 − 1.
     """

@@ -50,8 +50,8 @@ DESIGN_SECTION = {
         "m2": Field(_number(0, 1), 0.5, "step (v) mixing Ω_y = m2 Ω_y* + (1 − m2) X_y*⁻¹",
                     "a number in [0, 1]"),
         "k_w": Field(_choice("steady_state", "free"), "steady_state",
-                     "K_w of a CCL design: tied to K by the affine steady-state map (notes 5), "
-                     "or a free LMI variable",
+                     "K_w of a CCL design: tied to K by the affine steady-state map "
+                     "(docs/theory.md §5), or a free LMI variable",
                      "\"steady_state\" or \"free\""),
         "min_step": Field(_number(0, 1, lo_open=True), 1e-3,
                           "stop when every increment has shrunk below min_step × its start",

@@ -1,6 +1,6 @@
 """The signals of Lemma 2 computed from a simulated run, by their definitions.
 
-For the trajectory check of notes 9.1: from the log of :func:`etpc.simulate.closed_loop`
+For the trajectory check of docs/theory.md §9.1: from the log of :func:`etpc.simulate.closed_loop`
 (plant state ``x``, ESO state ``z_hat``, controller outputs ``u_tilde``/``u``, applied inputs
 ``u_applied``, outputs ``y``, sensor transmissions ``sc_sent``, measured delay ``d_sc``) this
 module builds ξ_k = [z_k; u_{k−1}; ē_k] and w̄_k = (w_d, η, ρ̃, ν) from (6), (52), (58), (59)

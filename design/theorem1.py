@@ -7,19 +7,21 @@ V = ξᵀ X ξ (Appendix C) and the multipliers of the uncertainty channels,
     M_d = [Ā_d, Ḡ_d, F̄],  N = [H̄, D̄, J̄],  N_s = [C̄_s, D̄_s, 0],
 
 which is (73)-(74) before the Schur complement; (26) is the same inequality after a Schur
-complement and the congruence (76), so both have the same solutions (notes 9b; a test checks
-it). W_w̄ = diag(S, Ω_u, Ω_y, I_n) and W_ȳ = diag(S, Ω_u, Ω_y, I_m) are the paper's W_1⁻¹, W_2⁻¹
-with the last blocks as corrected in notes 2; the trigger weights are Ω_u, Ω_y themselves
-(the paper's Ω̃⁻¹), and S is the multiplier of Δ_d (the paper's S̃⁻¹). Remark 4: minimise ρ = γ².
+complement and the congruence (76), so both have the same solutions (docs/theory.md §9b; a
+test checks it). W_w̄ = diag(S, Ω_u, Ω_y, I_n) and W_ȳ = diag(S, Ω_u, Ω_y, I_m) are the paper's
+W_1⁻¹, W_2⁻¹ with the last blocks as corrected in docs/theory.md §2; the trigger weights are
+Ω_u, Ω_y themselves (the paper's Ω̃⁻¹), and S is the multiplier of Δ_d (the paper's S̃⁻¹).
+Remark 4: minimise ρ = γ².
 
-Solving in practice (notes 9b): the problem is first put in coordinates where the nominal loop's
-Lyapunov matrix is I, solved, put in coordinates where that solution's X is I (a congruence),
-and solved again (margins relative to the scale of each block, ρ's included). At the returned
-X and multipliers, ρ is then lowered to the smallest value for which every Θ_d is negative
-definite in the original coordinates with no margin (:func:`smallest_rho`, a Schur complement),
-and that point is re-checked: the reported γ is the one the re-check certifies. The verdict is
-``feasible`` only then, ``infeasible`` only on the solver's infeasibility certificate, and
-``failed`` otherwise (a solver failure is never "infeasible"); γ is None unless feasible.
+Solving in practice (docs/theory.md §9b): the problem is first put in coordinates where the
+nominal loop's Lyapunov matrix is I, solved, put in coordinates where that solution's X is I
+(a congruence), and solved again, with margins relative to the scale of ρ. At the returned X
+and multipliers ρ is then lowered to the smallest value for which every Θ_d is negative
+definite with no margin (:func:`smallest_rho`, a Schur complement), and that point is
+re-checked with a rounding allowance (:meth:`Theorem1Problem.certify`): the reported γ is the
+one the re-check certifies. The verdict is ``feasible`` only then, ``infeasible`` only on the
+solver's infeasibility certificate, and ``failed`` otherwise (a solver failure is never
+"infeasible"); γ is None unless feasible.
 """
 
 from __future__ import annotations
@@ -333,8 +335,8 @@ class Theorem1Problem:
                 if best is None or rho < best[3]:
                     best = (cert[0], cert[1], solver_rho, rho)
             rho_scale = max(solver_rho, np.finfo(float).tiny)
-            # Congruence: coordinates in which this solution's X is I (notes 9b), only from a
-            # point whose X is safely positive definite (SCS can return indefinite ones).
+            # Congruence: coordinates in which this solution's X is I (docs/theory.md §9b), only
+            # from a point whose X is safely positive definite (SCS can return indefinite ones).
             Xp = self.packing.unpack(out.x)["X"]
             eig = np.linalg.eigvalsh(0.5 * (Xp + Xp.T))
             if eig.min() <= 0 or eig.max() > 1e12 * eig.min():

@@ -45,10 +45,11 @@ class KwSolution:
     condition : float
         2-norm condition number of the equilibrated joint system.
     least_squares : bool
-        True when m ≠ p_s and a minimum-norm least-squares K_w was returned on request.
+        True when m ≠ p_s: the minimum-norm (m > p_s, exact) or least-squares (m < p_s, on
+        request) K_w.
     residual : float
-        max |C_s x_∞| per unit ω of the computed solution, relative to the uncompensated
-        max |C_s x_∞| (0 means exact rejection; > 0 only for least squares with m < p_s).
+        ‖C_s x_∞‖ per unit ω of the computed solution relative to the uncompensated one, worst
+        ω column (0: exact rejection; > 0 only for least squares with m < p_s).
     """
 
     k_w: np.ndarray
@@ -83,9 +84,9 @@ def steady_state_maps(plant, art, least_squares: bool = False
     (n + p_s) x (n + m) linear system per ω column that does not involve K; then
     u = K_z z + K_w ω gives K_w = U − K_z Z, affine in K (what lets the CCL keep K_w on its
     steady-state value). Solved after a power-of-two row/column equilibration, with one step of
-    iterative refinement; ``condition`` is the equilibrated 2-norm condition number (of the
-    rectangular system, solved by minimum-norm least squares, when m ≠ p_s and
-    ``least_squares`` is set).
+    iterative refinement; ``condition`` is the equilibrated 2-norm condition number. When
+    m ≠ p_s the system is rectangular: its dynamics rows are met exactly and the C_s rows in
+    least squares (minimum norm when m > p_s, where they are met exactly too).
 
     Raises
     ------
@@ -101,11 +102,11 @@ def steady_state_maps(plant, art, least_squares: bool = False
     rhs = np.vstack([plant.F, np.zeros((ps, plant.q))])
     r, c = _equilibrate(M)
     Ms, rs = M * r[:, None] * c[None, :], rhs * r[:, None]
-    if m != ps and not least_squares:
+    if m < ps and not least_squares:
         raise ModelError(
-            f"controller.k_w: 'auto' needs as many inputs as regulated outputs (m = {m}, "
-            f"p_s = {ps}): the steady state {'does not fix' if m > ps else 'cannot meet'} "
-            "K_w; give controller.k_w, or ask for the least-squares K_w explicitly")
+            f"controller.k_w: 'auto' cannot hold p_s = {ps} regulated outputs at 0 with m = {m} "
+            "inputs (no exact steady state); give controller.k_w, or ask for the "
+            "least-squares K_w explicitly")
     # 2-norm condition (σ_max/σ_min, also for the rectangular least-squares system).
     cond = float(np.linalg.cond(Ms))
     if not np.isfinite(cond) or cond > KW_REFUSE_CONDITION:
@@ -115,10 +116,17 @@ def steady_state_maps(plant, art, least_squares: bool = False
             "at 0 against a step ω with this (A, B, C_s, h^CA); give controller.k_w or "
             "change C_s / the CA bounds")
     if m != ps:
-        sol = np.linalg.lstsq(Ms, rs, rcond=None)[0]
-    else:
-        sol = np.linalg.solve(Ms, rs)
-        sol = sol + np.linalg.solve(Ms, rs - Ms @ sol)
+        # Dynamics rows exactly, the C_s rows in least squares (minimum norm when m > p_s):
+        # [z; u] = p + N c over the null space N of the dynamics rows.
+        # Unscaled: the least-squares objective is |C_s x_∞| in the user's units of y_s.
+        from scipy.linalg import null_space
+        E, G = M[:n], M[n:]
+        part = np.linalg.lstsq(E, rhs[:n], rcond=None)[0]
+        N = null_space(E)
+        sol = part + N @ np.linalg.lstsq(G @ N, rhs[n:] - G @ part, rcond=None)[0]
+        return sol[:n], sol[n:], cond
+    sol = np.linalg.solve(Ms, rs)
+    sol = sol + np.linalg.solve(Ms, rs - Ms @ sol)   # one step of iterative refinement
     sol = sol * c[:, None]
     return sol[:n], sol[n:], cond
 
@@ -139,9 +147,11 @@ def k_w_solution(plant, Kz, art, least_squares: bool = False) -> KwSolution:
     art : Artstein
         Artstein matrices for the CA bounds (h_1 = h_2 = 0 for Remark 2).
     least_squares : bool
-        With m ≠ p_s the steady state does not fix K_w: m > p_s leaves a family of exact
-        solutions, m < p_s has none. By default that is an error; True returns the
-        minimum-norm least-squares K_w (``KwSolution.least_squares``, ``residual``).
+        With m < p_s no K_w rejects the step on every regulated output: by default that is an
+        error; True returns the least-squares K_w (``KwSolution.least_squares``, and the
+        ``residual`` it leaves). With m > p_s the steady state leaves a family of exact
+        solutions; the minimum-norm one is returned, flagged ``least_squares`` (residual 0),
+        and :func:`k_w_steady_state` warns, whatever this flag.
 
     Returns
     -------
@@ -150,7 +160,7 @@ def k_w_solution(plant, Kz, art, least_squares: bool = False) -> KwSolution:
     Raises
     ------
     ModelError
-        Not a step-type exosystem; m ≠ p_s without ``least_squares``; a system singular to
+        Not a step-type exosystem; m < p_s without ``least_squares``; a system singular to
         working precision (condition > :data:`KW_REFUSE_CONDITION`).
 
     Examples
@@ -170,8 +180,8 @@ def k_w_solution(plant, Kz, art, least_squares: bool = False) -> KwSolution:
     residual = 0.0
     if plant.m != plant.ps:
         free = _closed_loop_ys(plant, Kz, art, np.zeros_like(k_w))
-        residual = float(np.max(np.abs(_closed_loop_ys(plant, Kz, art, k_w)))
-                         / max(np.max(np.abs(free)), 1e-300))
+        res = np.linalg.norm(_closed_loop_ys(plant, Kz, art, k_w), axis=0)
+        residual = float(np.max(res / np.maximum(np.linalg.norm(free, axis=0), 1e-300)))
     return KwSolution(k_w, cond, plant.m != plant.ps, residual)
 
 
@@ -212,7 +222,8 @@ def k_w_steady_state(plant, Kz, art, least_squares: bool = False) -> np.ndarray:
                       f"{max(0, 16 - int(np.log10(sol.condition)))} correct digits",
                       KwConditionWarning, stacklevel=2)
     if sol.least_squares:
-        warnings.warn(f"controller.k_w: least-squares K_w (m = {plant.m}, p_s = {plant.ps}), "
+        kind = "minimum-norm (not unique)" if plant.m > plant.ps else "least-squares"
+        warnings.warn(f"controller.k_w: {kind} K_w (m = {plant.m}, p_s = {plant.ps}), "
                       f"relative steady-state residual {sol.residual:.3g}", KwConditionWarning,
                       stacklevel=2)
     return sol.k_w

@@ -174,19 +174,29 @@ def test_f_differs_from_b_matters():
     assert exact_residual(other, art.k_z(K), art, Kw) > 1e-3
 
 
-def test_m_not_equal_ps_is_refused_unless_asked():
+def test_m_not_equal_ps_is_seen():
     rng = np.random.default_rng(3)
     A = np.diag([0.9, 1.1, 0.8])
     B, F = rng.normal(size=(3, 2)), rng.normal(size=(3, 1))
-    plant = Plant(A=A, B=B, F=F, C=np.eye(3), Cs=[[1.0, 0.5, 0.0]], Ts=0.1)
-    art = artstein(A, B, 1, 3)
     K = -place_poles(A, B, [0.5, 0.6, 0.7]).gain_matrix
-    with pytest.raises(ModelError, match=r"m = 2, p_s = 1"):
-        k_w_solution(plant, art.k_z(K), art)
+    art = artstein(A, B, 1, 3)
+    # m = 2 > p_s = 1: a family of exact K_w; the minimum-norm one, flagged and warned.
+    wide = Plant(A=A, B=B, F=F, C=np.eye(3), Cs=[[1.0, 0.5, 0.0]], Ts=0.1)
+    assert k_w_solution(wide, art.k_z(K), art).least_squares
+    with pytest.warns(KwConditionWarning, match="minimum-norm"):
+        Kw = k_w_steady_state(wide, art.k_z(K), art)
+    assert exact_residual(wide, art.k_z(K), art, Kw) <= 1e-9
+    # m = 1 < p_s = 2: no exact K_w; an error unless least squares is asked for.
+    b1 = B[:, :1]
+    K1 = -place_poles(A, b1, [0.5, 0.6, 0.7]).gain_matrix
+    art1 = artstein(A, b1, 1, 3)
+    tall = Plant(A=A, B=b1, F=F, C=np.eye(3), Cs=[[1.0, 0.5, 0.0], [0.0, 1.0, 1.0]], Ts=0.1)
+    with pytest.raises(ModelError, match=r"p_s = 2 regulated outputs at 0 with m = 1"):
+        k_w_solution(tall, art1.k_z(K1), art1)
+    sol = k_w_solution(tall, art1.k_z(K1), art1, least_squares=True)
+    assert sol.least_squares and 0 < sol.residual < 1
     with pytest.warns(KwConditionWarning, match="least-squares"):
-        Kw = k_w_steady_state(plant, art.k_z(K), art, least_squares=True)
-    # m > p_s: the minimum-norm K_w still rejects exactly.
-    assert exact_residual(plant, art.k_z(K), art, Kw) <= 1e-9
+        k_w_steady_state(tall, art1.k_z(K1), art1, least_squares=True)
 
 
 def test_singular_steady_state_is_refused_with_its_condition():
