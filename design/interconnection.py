@@ -1,4 +1,4 @@
-"""Lemma 2: the delay-free interconnected model M_S of (22)-(24), with the notes' corrections.
+"""Lemma 2: the delay-free model M_S of (22)-(24), with the corrections of docs/theory.md.
 
 The closed loop (1), (8)-(19) is written, exactly, as
 
@@ -8,23 +8,23 @@ The closed loop (1), (8)-(19) is written, exactly, as
 with ξ = [z; u_{k−1}; ē] (z the Artstein state (12), ē = z̄ − ẑ̄ the ESO error on z̄ = [z; χ]),
 d = d_k^SC the delay the ESO uses, w̄ = (w_d, η, ρ̃, ν) ∈ R^{m+m+p+n} and
 ȳ = (u_d, ũ, y, u_d) ∈ R^{m+m+p+m}. Each w̄ entry is bounded by the matching ȳ entry
-(Lemma 1, (60)-(64)), which is what Theorem 1 uses. Derivation of every block (notes 1-4b):
+(Lemma 1, (60)-(64)), which is what Theorem 1 uses. Every block (docs/theory.md §1-4b):
 
-* z row: z_{k+1} = A z + B̃ u + G w_d + F w (notes 3, G = (τ_CA/2) B) with
-  u = ũ + √σ_u η and ũ = 𝒦 ẑ̄ = K_z z − 𝒦 ē + K_w w, 𝒦 = [K_z, K_w C_w] (notes 1), which
+* z row: z_{k+1} = A z + B̃ u + G w_d + F w (docs/theory.md §3, G = (τ_CA/2) B) with
+  u = ũ + √σ_u η and ũ = 𝒦 ẑ̄ = K_z z − 𝒦 ē + K_w w, 𝒦 = [K_z, K_w C_w] (docs/theory.md §1), which
   holds when w = ω = C_w χ (Appendix B: ω_u = 0). Hence [A + B̃K_z, 0, −B̃𝒦], Ḡ row
   [G, √σ_u B̃, 0, 0], F̄ row F + B̃K_w.
 * u row (the u_{k−1} of ξ_{k+1}): u_k = K_z z − 𝒦 ē + K_w w + √σ_u η, so [K_z, 0, −𝒦],
-  Ḡ row [0, √σ_u I, 0, 0] (notes 4b; printed as zeros), F̄ row K_w.
+  Ḡ row [0, √σ_u I, 0, 0] (docs/theory.md §4b; printed as zeros), F̄ row K_w.
 * ē row: z̄_{k+1} = 𝒜 z̄ + ℬ̃ u + 𝒢 w_d with 𝒢 = [G; 0], and by (51) the ESO innovation
   (16) is e_k = 𝒞𝒜^{−d} ē_k − √σ_y ρ_{k−d}, ρ_j = (y_j − ỹ_j)/√σ_y (52) the sensor's
   hold error. So ē_{k+1} = (𝒜 − 𝒜^d ℒ 𝒞 𝒜^{−d}) ē + 𝒢 w_d + (τ_SC + 1)√σ_y 𝒜^d ℒ ρ̃ with
-  ρ̃_k = ρ_{k−d}/(τ_SC + 1) as in (59); the paper prints −τ_SC (notes 2) and a minus sign:
+  ρ̃_k = ρ_{k−d}/(τ_SC + 1) as in (59); the paper prints −τ_SC (docs/theory.md §2) and a minus sign:
   the sign is the one the trajectory test demands and is immaterial to Theorem 1 (Δ_ρ is any
   operator of norm ≤ 1; flipping it is a congruence that keeps every multiplier).
 * outputs: u_d = u_k − u_{k−1} = [K_z, −I, −𝒦] ξ + √σ_u η + K_w w; ũ = [K_z, 0, −𝒦] ξ + K_w w;
   y = C x = C z − C(Φ_k(h_1) + Φ_k(h_2)) = [C, −CΓ₁, 0] ξ + μ C ν with Φ sum = Γ₁ u_{k−1} − Π_k
-  (66)-(67), ν = Π/μ (notes 4; the paper prints +CΓ₁); y_s likewise with C_s.
+  (66)-(67), ν = Π/μ (docs/theory.md §4; the paper prints +CΓ₁); y_s likewise with C_s.
 * μ is the H∞ norm of the FIR u_d ↦ Π of (67), computed by :func:`design.hinf.fir_hinf_norm`.
 
 A channel that is identically zero is dropped from w̄ and ȳ (its multiplier would only add
@@ -43,12 +43,13 @@ from etpc.steady_state import k_w_steady_state
 
 from .hinf import fir_hinf_norm
 
-__all__ = ["DesignError", "CHANNELS", "PRINTED_VARIANTS", "Lemma2Structure", "lemma2_structure",
+__all__ = ["DesignError", "CHANNELS", "ChannelLayout", "channel_layout", "PRINTED_VARIANTS",
+           "Lemma2Structure", "lemma2_structure",
            "InterconnectedModel", "interconnected_model", "ms_blocks", "check_bounds",
            "check_sigma", "check_beta", "pi_taps", "active_channels", "restrict"]
 
 CHANNELS = ("w_d", "eta", "rho", "nu")
-#: Printed forms of (24) the notes correct; selectable to find which one gives the paper's γ.
+#: Printed forms of (24) docs/theory.md corrects; selectable to find which one gives the paper's γ.
 PRINTED_VARIANTS = ("gamma1_sign", "rho_tau", "u_row_zero")
 
 
@@ -90,7 +91,7 @@ def check_beta(value):
 
 
 def pi_taps(A, B, h1, h2):
-    """Taps of the FIR Π_k = Σ_f taps[f−1] u_{d,k−f} of (67) (notes, section 4).
+    """Taps of the FIR Π_k = Σ_f taps[f−1] u_{d,k−f} of (67) (docs/theory.md §4).
 
     ``taps[f-1] = ½ Σ_{i=1,2} Σ_{j: j+f <= h_i−1} A^{−j−1} B``, f = 1 .. h_2 − 1.
     """
@@ -134,10 +135,9 @@ class Lemma2Structure:
         return self.ca_bounds[1] - self.ca_bounds[0]
 
     def dims(self):
-        """Sizes: ξ, each w̄ channel and each ȳ channel."""
+        """Sizes of ξ, w and y_s (w̄ and ȳ: :func:`channel_layout`)."""
         p = self.plant
-        return {"xi": 2 * p.n + p.m + p.r, "wbar": (p.m, p.m, p.p, p.n),
-                "ybar": (p.m, p.m, p.p, p.m), "w": p.q, "ys": p.ps}
+        return {"xi": 2 * p.n + p.m + p.r, "w": p.q, "ys": p.ps}
 
 
 def lemma2_structure(plant, sc_bounds, ca_bounds):
@@ -223,11 +223,73 @@ def ms_blocks(structure, K, L, Kw, sigma_u, sigma_y, variant=()):
             "Cs": Cs, "Ds": Ds}
 
 
-def _channel_index(sizes, channels):
-    """Indices of the listed channels in a stacked vector with per-channel ``sizes``."""
-    starts = np.concatenate([[0], np.cumsum(sizes)])
-    return np.concatenate([[]] + [np.arange(starts[i], starts[i + 1])
-                                  for i, c in enumerate(CHANNELS) if c in channels]).astype(int)
+@dataclass(frozen=True)
+class ChannelLayout:
+    """Where each active channel sits in w̄ and ȳ: the one definition of the stacking.
+
+    The full vectors hold every channel of :data:`CHANNELS` in that order, with sizes
+    w̄ = (w_d: m, η: m, ρ̃: p, ν: n) and ȳ = (u_d: m, ũ: m, y: p, u_d: m); the active vectors
+    keep only ``channels``, in the same order.
+
+    Examples
+    --------
+    >>> lay = ChannelLayout(("eta", "rho", "nu"), {"w_d": 1, "eta": 1, "rho": 1, "nu": 2},
+    ...                     {"w_d": 1, "eta": 1, "rho": 1, "nu": 1})
+    >>> lay.wbar_slice("nu"), lay.ybar_slice("nu"), lay.n_wbar, lay.n_ybar
+    (slice(2, 4, None), slice(2, 3, None), 4, 3)
+    """
+
+    channels: tuple
+    wbar_sizes: dict
+    ybar_sizes: dict
+
+    @staticmethod
+    def _slices(sizes, names):
+        out, start = {}, 0
+        for c in names:
+            out[c] = slice(start, start + sizes[c])
+            start += sizes[c]
+        return out
+
+    def wbar_slice(self, name):
+        """Columns of channel ``name`` in the active w̄."""
+        return self._slices(self.wbar_sizes, self.channels)[name]
+
+    def ybar_slice(self, name):
+        """Rows of channel ``name`` in the active ȳ."""
+        return self._slices(self.ybar_sizes, self.channels)[name]
+
+    @property
+    def n_wbar(self):
+        return sum(self.wbar_sizes[c] for c in self.channels)
+
+    @property
+    def n_ybar(self):
+        return sum(self.ybar_sizes[c] for c in self.channels)
+
+    def _full_index(self, sizes):
+        full = self._slices(sizes, CHANNELS)
+        return np.concatenate([[]] + [np.arange(full[c].start, full[c].stop)
+                                      for c in self.channels]).astype(int)
+
+    def wbar_index(self):
+        """Indices of the active w̄ entries in the full four-channel w̄."""
+        return self._full_index(self.wbar_sizes)
+
+    def ybar_index(self):
+        """Indices of the active ȳ entries in the full four-channel ȳ."""
+        return self._full_index(self.ybar_sizes)
+
+
+def channel_layout(plant, channels: tuple = CHANNELS) -> ChannelLayout:
+    """:class:`ChannelLayout` of ``plant`` for the active ``channels``."""
+    bad = sorted(set(channels) - set(CHANNELS))
+    if bad:
+        raise DesignError(f"channels: unknown {bad[0]!r}; accepts {', '.join(CHANNELS)}")
+    m, p, n = plant.m, plant.p, plant.n
+    return ChannelLayout(tuple(c for c in CHANNELS if c in channels),
+                         {"w_d": m, "eta": m, "rho": p, "nu": n},
+                         {"w_d": m, "eta": m, "rho": p, "nu": m})
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,6 +317,11 @@ class InterconnectedModel:
     channels: tuple
     blocks: dict
 
+    @property
+    def layout(self):
+        """:class:`ChannelLayout` of the active channels."""
+        return channel_layout(self.structure.plant, self.channels)
+
     def delay_index(self, d):
         h1, h2 = self.structure.sc_bounds
         if not h1 <= d <= h2:
@@ -275,9 +342,8 @@ class InterconnectedModel:
 
 def restrict(blocks, structure, channels):
     """Keep the w̄ columns and ȳ rows of the active ``channels``."""
-    dims = structure.dims()
-    wi = _channel_index(dims["wbar"], channels)
-    yi = _channel_index(dims["ybar"], channels)
+    lay = channel_layout(structure.plant, channels)
+    wi, yi = lay.wbar_index(), lay.ybar_index()
     out = dict(blocks)
     out["G"] = blocks["G"][:, :, wi]
     out["H"] = blocks["H"][yi]
