@@ -84,7 +84,8 @@ class _Section:
 
 @dataclass(frozen=True)
 class PlantSection(_Section):
-    """``[plant]``: the matrices of (1) and (3), the sampling period and x0 (None: default)."""
+    """``[plant]``: the matrices of (1) and (3), the sampling period, x0 (None: default) and
+    the unit of the control action (shown on figures and in CSV headers)."""
 
     A: Matrix
     B: Matrix
@@ -95,6 +96,7 @@ class PlantSection(_Section):
     Aw: Matrix | None
     Cw: Matrix | None
     x0: Matrix | None
+    input_units: str
 
     _toml_names = {"dt": "Ts"}
 
