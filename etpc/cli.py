@@ -109,15 +109,13 @@ def write_log_csv(path, log, columns):
         n, c = _columns(log, key)
         names += n
         cols += c
-    tmp = f"{path}.part"
-    with open(tmp, "w", newline="") as fh:
+    from .io.outputs import atomic_open
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(names)
         for row in zip(*cols):
             writer.writerow([int(v) if isinstance(v, (np.bool_, bool)) else
                              (v.item() if hasattr(v, "item") else v) for v in row])
-    import os
-    os.replace(tmp, path)
 
 
 SUMMARY_FIELDS = ("sc_rate", "ca_rate", "iae", "steady_state_error", "max_abs_error", "stable",
@@ -152,6 +150,16 @@ def runs_json(scn, runs):
     return {"scenario": scn["name"], "runs": runs}
 
 
+def check_run_budget(scn, extra=(), kinds=None):
+    """Refuse, as a CliError, a run whose estimated memory or time is past the scenario's
+    ``run.max_memory`` / ``run.max_wall_time`` (:func:`etpc.budget.check_budget`)."""
+    from .budget import check_budget
+    try:
+        return check_budget(scn, extra, kinds)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
 def _check_buildable(scn, build):
     """Build every kind before running any: a half-valid scenario never starts."""
     try:
@@ -162,8 +170,11 @@ def _check_buildable(scn, build):
 
 
 def cmd_simulate(args):
+    from .io.run_options import check_run_outputs
     from .runner import build_run, simulate_scenario
     scn = scenario_from_args(args)
+    check_run_outputs(args, scn["controller"]["kind"])
+    check_run_budget(scn)
     _check_buildable(scn, build_run)
     observers_for = getattr(args, "observers_for", None)
     runs = {}
@@ -175,17 +186,12 @@ def cmd_simulate(args):
 
 
 def finish_runs(args, scn, results):
-    """Print the summaries and write the ``--log`` CSV (one file per kind when several)."""
-    from .simulate import LOG_COLUMNS
+    """Print the summaries (the ``--log`` CSVs were written as each run closed)."""
     summaries = {kind: res.summary for kind, res in results.items()}
     paper_k_w = scn["controller"].get("paper_k_w")
     if paper_k_w is not None:
         for s in summaries.values():
             s["paper_k_w"] = paper_k_w
-    if args.log:
-        for kind, res in results.items():
-            path = args.log if len(results) == 1 else suffixed_path(args.log, kind)
-            write_log_csv(path, res.log, LOG_COLUMNS)
     if args.json:
         print_json(runs_json(scn, summaries))
     else:
@@ -227,16 +233,48 @@ def build_parser():
     return parser
 
 
+def _terminate(signum, frame):
+    """SIGTERM handler: stop like Ctrl-C, so every file is finalised (exit status 143)."""
+    global _terminated
+    _terminated = True
+    raise KeyboardInterrupt
+
+
+_terminated = False
+
+
+def _report_written(args):
+    """Say which files the command wrote (stderr when stdout carries --json)."""
+    from .io.outputs import written
+    stream = sys.stderr if getattr(args, "json", False) else sys.stdout
+    for path in written():
+        print(f"wrote {path}", file=stream)
+
+
 def run_guarded(func, args):
-    """Run a command; CliError and bad values print one line and return 2."""
+    """Run a command; CliError and bad values print one line and return 2, Ctrl-C 130 and
+    SIGTERM 143 (after the files of the runs so far are finalised); say what was written."""
+    from .io.outputs import reset_written
+    global _terminated
+    _terminated = False
+    reset_written()
+    import signal
+    import threading
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         func(args)
     except CliError as exc:
         print(f"etpc: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("etpc: interrupted", file=sys.stderr)
-        return 130
+        print("etpc: terminated" if _terminated else "etpc: interrupted", file=sys.stderr)
+        return 143 if _terminated else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        _report_written(args)
     return 0
 
 

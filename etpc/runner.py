@@ -109,7 +109,7 @@ def unknown_disturbance(scn, plant):
     rng = np.random.default_rng(_seeds(scn)[2])
     hold = dist["unknown_hold"]
     draws = rng.uniform(-1, 1, size=(-(-steps // hold), plant.q)) * dist["unknown_amplitude"]
-    return np.repeat(draws, hold, axis=0)[:steps]
+    return draws[np.arange(steps) // hold]  # a hold past the run costs nothing
 
 
 @dataclass

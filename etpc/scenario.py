@@ -241,6 +241,12 @@ SCHEMA = {
         "divergence_bound": Field(_number(0, lo_open=True), 1e3,
                                   "stop the run (stable = false) when |x| exceeds it",
                                   "a number > 0"),
+        "max_memory": Field(_number(0, lo_open=True), 1e9,
+                            "refuse a run whose estimated memory exceeds it, bytes "
+                            "(etpc.budget)", "a number > 0"),
+        "max_wall_time": Field(_number(0, lo_open=True), 3600.0,
+                               "refuse a run whose estimated computation exceeds it, s "
+                               "(etpc.budget)", "a number > 0"),
     },
 }
 

@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .io.outputs import open_append, write_text
+
 __all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "SweepPlan", "Task",
            "run_task", "row_columns", "run_sweep", "summarize_rows", "summary_columns",
            "summary_table", "SweepError", "testbed_simulator"]
@@ -287,7 +289,7 @@ class _RowWriter:
 
     def __init__(self, path, columns, fresh):
         self.columns = columns
-        self.fh = open(path, "w" if fresh else "a", newline="")
+        self.fh = open_append(path, fresh)
         if fresh:
             self.write([dict(zip(columns, columns))])
 
@@ -304,12 +306,11 @@ class _RowWriter:
 
 def _write_csv(path, columns, rows):
     """Whole file at once: written aside, then renamed over ``path``."""
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "w", newline="") as fh:
+    from .io.outputs import atomic_open
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(columns)
         writer.writerows([_cell(row.get(c)) for c in columns] for row in rows)
-    os.replace(tmp, path)
 
 
 # --- summary -----------------------------------------------------------------------------------
@@ -429,7 +430,7 @@ def run_sweep(plan, out, client=None, resume=False, progress=None):
     tasks = plan.tasks(scenarios)
     todo = [t for t in tasks if not all(_key(t.point, s, k) in done for s in t.seeds
                                         for k in t.scenario["controller"]["kind"])]
-    (out / "sweep.json").write_text(json.dumps(plan.spec(), indent=1) + "\n")
+    write_text(out / "sweep.json", json.dumps(plan.spec(), indent=1) + "\n")
     writer = _RowWriter(out / "runs.csv", columns, fresh)
     try:
         for i, rows in enumerate(_execute(todo, client)):

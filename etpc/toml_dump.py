@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 
 import numpy as np
@@ -124,7 +123,5 @@ def dumps(table):
 def write_toml(path, table, header=""):
     """Write :func:`dumps` of ``table`` to ``path`` atomically; ``header`` lines become comments."""
     text = "".join(f"# {line}\n" for line in header.splitlines()) + dumps(table)
-    tmp = f"{path}.part"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    from .io.outputs import write_text
+    write_text(path, text)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
 import sys
 import time
@@ -29,6 +28,7 @@ from etpc.cli import (
     suffixed_path,
     write_log_csv,
 )
+from etpc.io.outputs import write_text
 
 __all__ = ["register", "cmd_testbed", "IDENTIFY_SCENARIO"]
 
@@ -59,9 +59,7 @@ def _per_run(path, label, several):
 
 
 def _write_json(path, obj):
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(json.dumps(obj, indent=2, default=lambda o: o.tolist()))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(obj, indent=2, default=lambda o: o.tolist()))
 
 
 class _Relabelled:

@@ -22,7 +22,6 @@ exactly as ``etpc simulate`` runs them.
 from __future__ import annotations
 
 import json
-import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -176,9 +175,8 @@ def _table_markdown(done):
 
 
 def _write_atomic(path, text):
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    from etpc.io.outputs import write_text
+    write_text(path, text)
 
 
 def _report(done_list, overrides):

@@ -92,9 +92,8 @@ def main(argv=None):
         print("usage: python -m etpc.testbed.regression PATH.json", file=sys.stderr)
         return 2
     data = {"tolerances": TOLERANCES, "runs": {name: compute(name) for name in SCENARIOS}}
-    with open(argv[0], "w") as fh:
-        json.dump(data, fh, indent=1)
-        fh.write("\n")
+    from etpc.io.outputs import write_text
+    write_text(argv[0], json.dumps(data, indent=1) + "\n")
     print(f"wrote {argv[0]}")
     return 0
 

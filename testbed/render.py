@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from etpc.io.outputs import AtomicFile
+
 from .model import TestbedError
 
 __all__ = ["gl_backend", "OffscreenRenderer", "VideoRecorder", "SnapshotRecorder",
@@ -192,21 +194,17 @@ def frame_writer(path, width, height, fps=30.0, still=False):
     return writer
 
 
-def _temporary(path):
-    path = Path(path)
-    return path.with_name(f"{path.stem}.part{path.suffix}")
-
-
 class _Recorder:
     """Shared part of the closed-loop observers below (``on_sample``, ``on_close``)."""
 
     def __init__(self, plant, path, tb, label):
         self.plant = plant
         self.path = Path(path)
-        self.tmp = _temporary(path)
         self.label = label
         self.ghost = tb["ghost"]
         self.renderer = OffscreenRenderer(plant.model, tb["video_width"], tb["video_height"])
+        self.part = AtomicFile(path, keep_suffix=True)  # ffmpeg picks the format from it
+        self.tmp = self.part.tmp
         self._mocap = int(plant.model.body("setpoint").mocapid[0]) if self.ghost else -1
         self._parent = plant.model.body("pitch_link").id
 
@@ -233,8 +231,13 @@ class VideoRecorder(_Recorder):
         super().__init__(plant, path, tb, label)
         self.Ts, self.fps = Ts, tb["video_fps"]
         self.frames = 0
-        self.writer = frame_writer(self.tmp, self.renderer.width, self.renderer.height,
-                                   self.fps)
+        try:
+            self.writer = frame_writer(self.tmp, self.renderer.width, self.renderer.height,
+                                       self.fps)
+        except BaseException:
+            self.part.discard()
+            self.renderer.close()
+            raise
 
     def on_sample(self, k, log):
         t = k * self.Ts
@@ -246,7 +249,7 @@ class VideoRecorder(_Recorder):
     def on_close(self, result):
         self.writer.close()
         self.renderer.close()
-        os.replace(self.tmp, self.path)
+        self.part.commit()
 
 
 class SnapshotRecorder(_Recorder):
@@ -269,6 +272,7 @@ class SnapshotRecorder(_Recorder):
                                       still=True)
                 writer.send(frame.tobytes())
                 writer.close()
-                os.replace(self.tmp, self.path)
+                self.part.commit()
         finally:
+            self.part.discard()
             self.renderer.close()

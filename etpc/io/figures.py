@@ -9,7 +9,6 @@ inside :func:`plot_traces`, so importing this module needs no display and stays 
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -130,12 +129,10 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit=""):
         ax_y.set_title(title, fontsize="medium")
     fig.align_ylabels()
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".part.png")
+    from .outputs import atomic_path
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        with atomic_path(path, keep_suffix=True) as tmp:
+            fig.savefig(tmp, dpi=110)
     finally:
         plt.close(fig)
-        if tmp.exists():
-            tmp.unlink()
     return path

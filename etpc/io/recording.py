@@ -28,7 +28,8 @@ The test-bed topics are written when the plant adapter has ``telemetry()`` retur
 validated scenario as TOML), ``run`` (variant, seed, sampling period, planned steps) and
 ``versions`` (Python and package versions).
 
-A file is written as ``PATH.part`` and renamed to ``PATH`` when the run closes, which
+A file is written as ``PATH.RANDOM.part`` (created exclusively, :mod:`etpc.io.outputs`) and
+renamed to ``PATH`` when the run closes, which
 :func:`~etpc.simulate.closed_loop` guarantees even on Ctrl-C, an exception or divergence; the
 summary of such a run has ``interrupted = true`` (fewer steps than planned and no stop reason).
 While it records, the recorder holds Ctrl-C until the end of the current sample (when it runs
@@ -39,7 +40,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
 import signal
 import threading
@@ -170,33 +170,38 @@ def _ns(t):
 
 
 class _HeldInterrupt:
-    """Holds SIGINT until :meth:`release`, which raises the KeyboardInterrupt it held.
+    """Holds SIGINT and SIGTERM until :meth:`release`, which then calls the handler it held
+    (Python's raises KeyboardInterrupt; ``etpc``'s SIGTERM handler does the same).
 
-    Only in the main thread and only when SIGINT has Python's default handler; otherwise it
-    does nothing and an interrupt arrives as usual.
+    Only in the main thread and only for a signal with a Python handler; otherwise it does
+    nothing and the signal arrives as usual.
     """
 
+    _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
     def __init__(self):
-        self.pending = False
-        self._previous = None
+        self.pending = None
+        self._previous = {}
 
     def install(self):
-        if (threading.current_thread() is threading.main_thread()
-                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
-            self._previous = signal.signal(signal.SIGINT, self._hold)
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for signum in self._SIGNALS:
+            if callable(signal.getsignal(signum)):
+                self._previous[signum] = signal.signal(signum, self._hold)
 
     def _hold(self, signum, frame):
-        self.pending = True
+        self.pending = signum
 
     def release(self):
-        if self.pending:
-            self.pending = False
-            raise KeyboardInterrupt
+        if self.pending is not None:
+            signum, self.pending = self.pending, None
+            self._previous.get(signum, signal.default_int_handler)(signum, None)
 
     def uninstall(self):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous = {}
 
 
 class McapRecorder:
@@ -205,7 +210,8 @@ class McapRecorder:
     Parameters
     ----------
     path : str or Path
-        Output file; written as ``path.part`` and renamed when the run closes.
+        Output file; written aside (``path.RANDOM.part``) and renamed when the run closes;
+        ``etpc recover`` salvages the ``.part`` file of a killed process.
     scenario : dict
         The validated scenario (stored as TOML in the metadata).
     kind : str
@@ -236,6 +242,7 @@ class McapRecorder:
         self.kind = str(kind)
         self._writer = None
         self._file = None
+        self._part = None
         self._channels = {}
         self._seq = {}
         self._links = {}
@@ -313,15 +320,14 @@ class McapRecorder:
         self._emit("/run/summary", ns, _clean(summary))
         self._writer.finish()
         self._file.close()
-        os.replace(self._part, self.path)
-
-    @property
-    def _part(self):
-        return self.path.with_name(self.path.name + ".part")
+        self._part.commit()
 
     def _open(self):
         from mcap.writer import Writer
-        self._file = open(self._part, "wb")
+
+        from .outputs import AtomicFile
+        self._part = AtomicFile(self.path)
+        self._file = open(self._part.tmp, "wb")
         self._writer = Writer(self._file)
         self._writer.start(profile="", library=f"etpc {package_versions()['etpc']}")
         topics = [t for t in SCHEMAS if self._telemetry is not None or t not in _TELEMETRY]

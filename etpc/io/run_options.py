@@ -5,6 +5,8 @@
 ``observers_for``; the command then passes ``args.observers_for(scn, kind, args)`` to the run
 of each controller kind:
 
+* ``--log PATH.csv``: :class:`LogObserver`, one row per sample, written when the run closes
+  (also on Ctrl-C or SIGTERM: the samples run so far); several kinds: ``PATH-KIND.csv``;
 * ``--mcap PATH.mcap``: :class:`~etpc.io.recording.McapRecorder`; a scenario with several
   kinds writes one file per kind, ``PATH-KIND.mcap`` (as ``--log`` does for CSV);
 * ``--plot PATH.png``: one figure with every kind in the paper's layout, drawn once the last
@@ -18,7 +20,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["add_run_output_args", "observers_for", "PlotObserver"]
+__all__ = ["add_run_output_args", "observers_for", "PlotObserver", "LogObserver",
+           "check_run_outputs"]
 
 
 def add_run_output_args(parser):
@@ -31,12 +34,36 @@ def add_run_output_args(parser):
     parser.set_defaults(observers_for=observers_for)
 
 
-def _checked_output(path, option):
-    from etpc.cli import CliError
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise CliError(f"{option}: folder {str(parent)!r} does not exist")
-    return Path(path)
+def check_run_outputs(args, names, in_folder=None):
+    """Check every file the run options in ``args`` will write for runs ``names`` (kinds or
+    labels), before any work; return them as ``{option: [paths]}``.
+
+    ``--log`` and ``--mcap`` write one file per run when there are several,
+    ``PATH-NAME.EXT``; a line on stderr says so. Errors are :class:`~etpc.cli.CliError`.
+    """
+    import sys
+
+    from etpc.cli import CliError, suffixed_path
+
+    from .outputs import OutputError, check_output_file
+    names = list(names)
+    out = {}
+    try:
+        for option, suffixes in (("log", (".csv",)), ("mcap", (".mcap",)), ("plot", None)):
+            path = getattr(args, option, None)
+            if not path:
+                continue
+            if option == "plot" or len(names) == 1:
+                paths = [path]
+            else:
+                paths = [suffixed_path(path, name) for name in names]
+                print(f"etpc: --{option} {path}: one file per run: {', '.join(paths)}",
+                      file=sys.stderr)
+            out[option] = [check_output_file(p, f"--{option}", suffixes, in_folder)
+                           for p in paths]
+    except OutputError as exc:
+        raise CliError(str(exc)) from None
+    return out
 
 
 def observers_for(scn, kind, args):
@@ -59,21 +86,43 @@ def observers_for(scn, kind, args):
     from .progress import ProgressObserver
     kinds = list(scn["controller"]["kind"])
     out = [ProgressObserver(f"{scn['name']} {kind}", getattr(args, "quiet", False))]
+    log = getattr(args, "log", None)
+    if log:
+        out.append(LogObserver(log if len(kinds) == 1 else suffixed_path(log, kind)))
     plot = getattr(args, "plot", None)
     if plot:
         collector = getattr(args, "plot_observer", None)
         if collector is None or collector.scenario is not scn:
-            collector = PlotObserver(_checked_output(plot, "--plot"), scn)
+            collector = PlotObserver(Path(plot), scn)
             args.plot_observer = collector
         out.append(collector)
     mcap = getattr(args, "mcap", None)
     if mcap:
-        _checked_output(mcap, "--mcap")
         from .recording import McapRecorder
         path = mcap if len(kinds) == 1 else suffixed_path(mcap, kind)
         # Last: its on_close may raise the Ctrl-C it held, after the others have closed.
         out.append(McapRecorder(path, scn, kind))
     return out
+
+
+class LogObserver:
+    """Writes a run's ``--log`` CSV (one row per sample) when it closes, interrupted or not.
+
+    Parameters
+    ----------
+    path : str or Path
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def on_sample(self, k, log):
+        pass
+
+    def on_close(self, result):
+        from etpc.cli import write_log_csv
+        from etpc.simulate import LOG_COLUMNS
+        write_log_csv(self.path, result.log, LOG_COLUMNS)
 
 
 class PlotObserver:
