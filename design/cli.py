@@ -29,11 +29,38 @@ def register(subparsers):
     c.set_defaults(func=cmd_ccl)
 
 
-def _setup(args):
+#: Memory and solver time per SC delay of Theorem 1's LMIs (one block per d in [h1, h2]),
+#: measured on the examples (about 0.8 MB and 0.15 s each; linear in the delay count).
+LMI_BLOCK_BYTES = 1.0e6
+LMI_BLOCK_SECONDS = 0.2
+
+
+def design_costs(scn, solves=1):
+    """:class:`etpc.budget.Cost` of ``solves`` Theorem 1 problems of a scenario."""
+    from etpc.budget import Cost, link_h2
+    h2, key = link_h2(scn, "sc")
+    bounds = scn["network"]["sc"]["bounds"]
+    blocks = h2 - (bounds[0] if bounds != "auto" else 0) + 1
+    return [Cost(key, LMI_BLOCK_BYTES * blocks, LMI_BLOCK_SECONDS * blocks * solves,
+                 f"{blocks} LMI blocks, one per SC delay" + (f", {solves} solves" if solves > 1
+                                                            else ""))]
+
+
+def _setup(args, ccl=False):
     """Scenario, plant, gains, bounds and solver, with every input error as a CliError."""
-    from etpc.cli import CliError, scenario_from_args
+    from etpc.cli import CliError, check_run_budget, scenario_from_args
     from etpc.runner import gains_from, links_from, plant_from
     scn = scenario_from_args(args)
+    out = getattr(args, "out", None)
+    if out:
+        from etpc.io.outputs import OutputError, check_output_file
+        try:
+            check_output_file(out, "--out", (".toml",))
+        except OutputError as exc:
+            raise CliError(str(exc)) from None
+    # CCL: a few Theorem 1 problems per iteration (steps ii-v), plus the start and the end
+    iterations = getattr(args, "iterations", None) or scn["design"]["ccl"]["iterations"]
+    check_run_budget(scn, design_costs(scn, 2 * iterations + 1 if ccl else 1), kinds=())
     try:
         plant = plant_from(scn)
         sc, ca = links_from(scn)
@@ -108,7 +135,7 @@ def cmd_ccl(args):
     from etpc.cli import CliError, print_json
 
     from .ccl import ccl
-    scn, plant, gains, scb, cab, solver = _setup(args)
+    scn, plant, gains, scb, cab, solver = _setup(args, ccl=True)
     settings = _settings(scn, args)
     d = scn["design"]
     trig = scn["trigger"]

@@ -264,7 +264,7 @@ def run_guarded(func, args):
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        func(args)
+        status = func(args)
     except CliError as exc:
         print(f"etpc: error: {exc}", file=sys.stderr)
         return 2
@@ -275,7 +275,7 @@ def run_guarded(func, args):
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         _report_written(args)
-    return 0
+    return status if isinstance(status, int) else 0
 
 
 def main(argv=None):

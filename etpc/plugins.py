@@ -17,6 +17,7 @@ under ``[project.entry-points]``, and the core finds them with :mod:`importlib.m
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from importlib import metadata
 from types import ModuleType
@@ -27,8 +28,9 @@ __all__ = ["GROUPS", "modules", "engine"]
 GROUPS = ("etpc.commands", "etpc.schema", "etpc.engines")
 
 
-def _entry_points(group: str) -> list[metadata.EntryPoint]:
-    return sorted(metadata.entry_points(group=group), key=lambda ep: ep.name)
+@functools.cache  # a scan of every installed distribution: once per process, not per scenario
+def _entry_points(group: str) -> tuple[metadata.EntryPoint, ...]:
+    return tuple(sorted(metadata.entry_points(group=group), key=lambda ep: ep.name))
 
 
 def modules(group: str) -> list[ModuleType]:

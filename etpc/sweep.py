@@ -387,7 +387,14 @@ def _prepare(out, plan, resume):
             raise SweepError(f"--resume: {out} has runs.csv but no sweep.json; choose another "
                              "--out")
         return []
-    old = json.loads(spec_path.read_text())
+    try:
+        old = json.loads(spec_path.read_bytes())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise SweepError(f"--resume: {spec_path} is not a sweep description ({exc}); repeat "
+                         "the sweep in another --out") from None
+    if not isinstance(old, dict):
+        raise SweepError(f"--resume: {spec_path} is not a sweep description; repeat the sweep "
+                         "in another --out")
     if old != plan.spec():
         diff = sorted(k for k in plan.spec() if old.get(k) != plan.spec()[k])
         raise SweepError(f"--resume: {out} holds a sweep with other {', '.join(diff)}; "
@@ -425,8 +432,12 @@ def run_sweep(plan, out, client=None, resume=False, progress=None):
         raise SweepError(str(exc)) from None
     keys = plan.keys
     columns = row_columns(keys)
-    done = {_row_key(r, keys): r for r in _prepare(out, plan, resume)}
-    fresh = not done
+    previous = _prepare(out, plan, resume)
+    fresh = not previous
+    if fresh:  # nothing to keep: at most a header or a torn line of a killed sweep
+        (out / "runs.csv").unlink(missing_ok=True)
+    # rows lost to the infrastructure (a dead worker) are run again
+    done = {_row_key(r, keys): r for r in previous if not r["error"].startswith(INFRA_PREFIX)}
     tasks = plan.tasks(scenarios)
     todo = [t for t in tasks if not all(_key(t.point, s, k) in done for s in t.seeds
                                         for k in t.scenario["controller"]["kind"])]
@@ -450,24 +461,43 @@ def run_sweep(plan, out, client=None, resume=False, progress=None):
     return summary
 
 
-def _failed(task, exc):
-    """Rows of a task that failed as a whole (e.g. its worker died)."""
-    return [_row(task, seed, kind, error=_error(exc))
+#: Start of the ``error`` of a run lost to the infrastructure, not to its scenario: such rows
+#: do not count as done, so ``--resume`` runs them again.
+INFRA_PREFIX = "infrastructure: "
+#: Attempts of a task whose worker dies or loses its connection before it becomes error rows.
+ATTEMPTS = 3
+
+
+def _failed(task, exc, attempts):
+    """Rows of a task that failed as a whole (its worker died, the connection closed):
+    run_task itself turns every error of a run into that run's row."""
+    message = (f"{INFRA_PREFIX}{type(exc).__name__} after {attempts} attempts (a worker died or "
+               "lost its connection; --resume runs it again)")
+    return [_row(task, seed, kind, error=message)
             for kind in task.scenario["controller"]["kind"] for seed in task.seeds]
 
 
-def _execute(tasks, client):
-    """Rows of each task as it completes (in order when serial)."""
+def _execute(tasks, client, attempts=ATTEMPTS):
+    """Rows of each task as it completes (in order when serial); a task whose future fails
+    (KilledWorker, CommClosedError, a lost worker) is submitted again, up to ``attempts``."""
     if client is None:
         for task in tasks:
             yield run_task(task)
         return
     from dask.distributed import as_completed
     futures = client.map(run_task, tasks, pure=False)
-    task_of = dict(zip((f.key for f in futures), tasks))
+    task_of = {f.key: (task, 1) for f, task in zip(futures, tasks)}
+    pending = as_completed(futures, with_results=True, raise_errors=False)
     try:
-        for future, result in as_completed(futures, with_results=True, raise_errors=False):
-            yield (_failed(task_of[future.key], result) if future.status == "error"
-                   else result)
+        for future, result in pending:
+            task, tried = task_of.pop(future.key)
+            if future.status != "error":
+                yield result
+            elif tried < attempts:
+                retry = client.submit(run_task, task, pure=False)
+                task_of[retry.key] = (task, tried + 1)
+                pending.add(retry)
+            else:
+                yield _failed(task, result, tried)
     finally:
-        client.cancel(futures)
+        client.cancel([*futures, *pending.futures])

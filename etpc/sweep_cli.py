@@ -12,8 +12,9 @@ import signal
 import sys
 
 from .cli import CliError, add_scenario_args, parse_overrides, print_json
+from .io.outputs import check_output_folder, output_folder
 
-__all__ = ["register", "cmd_sweep", "open_client"]
+__all__ = ["register", "cmd_sweep", "open_client", "check_plan_budget"]
 
 
 def register(subparsers):
@@ -56,9 +57,13 @@ def open_client(workers=None, scheduler=None):
         return None, None
     from dask.distributed import Client, LocalCluster
     if scheduler is not None:
+        scheme, sep, rest = scheduler.partition("://")
+        if not sep or not scheme.isalnum() or not rest:
+            raise CliError(f"--scheduler: expected an address like tcp://HOST:PORT, got "
+                           f"{scheduler!r}")
         try:
             return Client(scheduler, timeout=10), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise CliError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
     n = (os.cpu_count() or 1) if workers is None else workers
     if n < 0:
@@ -67,11 +72,55 @@ def open_client(workers=None, scheduler=None):
     # the cluster in order, instead of every worker printing its own traceback.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
+        # Loopback only, no dashboard: a LocalCluster serves this process alone, and the
+        # dashboard would show the workers to anyone who can reach the port.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.CRITICAL)
+                               host="127.0.0.1", dashboard_address=None,
+                               silence_logs=logging.CRITICAL)
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
+
+
+#: Exit status of a sweep that completed with error rows (its files are complete).
+EXIT_ERROR_ROWS = 3
+#: Bytes held per grid point (its validated scenario and task) and per row while a sweep runs.
+POINT_BYTES = 30e3
+ROW_BYTES = 2e3
+
+
+def check_plan_budget(plan):
+    """Refuse a sweep too large to plan, then validate each grid value once and each point's
+    run against its ``run.max_memory`` / ``run.max_wall_time``, before any worker starts.
+
+    The grid is sized before a scenario is built: a 1000 x 1000 grid is one multiplication,
+    not 10^6 validations. Raises ValueError (SweepError, ScenarioError, BudgetError).
+    """
+    import tomllib
+
+    from .budget import BudgetError, check_budget, human_bytes
+    from .scenario import find_scenario, load_raw
+    points = math.prod(len(values) for _, values in plan.grid)
+    base = load_raw(tomllib.loads(find_scenario(plan.scenario).read_text()), plan.overrides,
+                    find_scenario(plan.scenario).stem)
+    kinds = len(base["controller"]["kind"])
+    memory = points * (POINT_BYTES + len(plan.seeds) * kinds * ROW_BYTES)
+    limit = base["run"]["max_memory"]
+    if memory > limit:
+        raise BudgetError(f"--grid: {points} grid points x {len(plan.seeds)} seeds x {kinds} "
+                          f"kinds need about {human_bytes(memory)} to plan; run.max_memory is "
+                          f"{human_bytes(limit)} (fewer points, or --set run.max_memory=...)")
+    raw = tomllib.loads(find_scenario(plan.scenario).read_text())
+    for key, values in plan.grid:          # each value once: a bad one is named at once
+        for value in values:
+            load_raw(raw, [*plan.overrides, (key, value)])
+    for point, scn in zip(plan.points(), plan.scenarios()):
+        try:
+            for kind in scn["controller"]["kind"]:   # a task holds one run at a time
+                check_budget(scn, kinds=[kind])
+        except BudgetError as exc:
+            where = ", ".join(f"{k}={v}" for k, v in point)
+            raise BudgetError(f"{exc} [grid point {where}]" if where else str(exc)) from None
 
 
 def _progress(done, total):
@@ -95,16 +144,18 @@ def cmd_sweep(args):
     if args.engine == "testbed" and testbed_simulator() is None:
         raise CliError("the test-bed is not installed")
     try:
+        check_output_folder(args.out, "--out")
         plan = SweepPlan(args.scenario, tuple(parse_overrides(args.overrides)),
                          tuple(parse_grid(args.grid)),
                          tuple(range(args.seed_start, args.seed_start + args.seeds)),
                          args.engine, args.batch_size)
-        plan.scenarios()  # bad values stop here, before any worker starts
+        check_plan_budget(plan)  # bad values and oversized runs stop here, before any worker
     except (SweepError, ValueError) as exc:
         raise CliError(str(exc)) from None
     client, cluster = open_client(args.workers, args.scheduler)
     try:
-        summary = run_sweep(plan, args.out, client, args.resume, _progress)
+        with output_folder(args.out):
+            summary = run_sweep(plan, args.out, client, args.resume, _progress)
     except SweepError as exc:
         raise CliError(str(exc)) from None
     finally:
@@ -117,3 +168,10 @@ def cmd_sweep(args):
                      for k, v in entry.items()} for entry in summary])
     else:
         print(summary_table(summary, plan.keys))
+    errors = sum(entry["errors"] for entry in summary)
+    if errors:
+        print(f"etpc: {errors} runs ended with an error (column 'error' of "
+              f"{os.path.join(args.out, 'runs.csv')}); exit status {EXIT_ERROR_ROWS}",
+              file=sys.stderr)
+        return EXIT_ERROR_ROWS
+    return 0

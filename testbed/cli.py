@@ -85,7 +85,7 @@ class _Relabelled:
         self.observer.on_close(dataclasses.replace(result, kind=self.label))
 
 
-def _observers(args, scn, labels):
+def _observers(args, scn, labels, summaries):
     """``observers_for(run scenario, label, plant)``: video/snapshot, then the run options.
 
     The run options (``args.observers_for(scn, kind, args)`` of :mod:`etpc.io.run_options`)
@@ -102,7 +102,7 @@ def _observers(args, scn, labels):
 
     def observers_for(run_scn, label, plant):
         tb, Ts = run_scn["testbed"], run_scn["plant"]["Ts"]
-        out = []
+        out = [summaries.observer(label)]
         if args.video:
             out.append(VideoRecorder(plant, _per_run(args.video, label, several), tb, label, Ts))
         if args.snapshot:
@@ -115,19 +115,115 @@ def _observers(args, scn, labels):
     return observers_for
 
 
+#: Seconds per MuJoCo step of the hover scene (about 2 µs measured; margin for load).
+PHYSICS_STEP_SECONDS = 4e-6
+#: Seconds to render and encode one 640 x 480 frame (about 100 fps measured), per pixel.
+FRAME_SECONDS_PER_PIXEL = 1.0 / 100 / (640 * 480)
+
+
+def testbed_costs(runs, video=False, snapshot=False):
+    """:class:`etpc.budget.Cost` terms of the test-bed runs ``[(label, scenario, kind)]``:
+    MuJoCo steps (``testbed.physics_timestep``) and rendered frames (``testbed.video_*``)."""
+    from etpc.budget import Cost
+    out = []
+    for _, vscn, _kind in runs:
+        tb, Ts = vscn["testbed"], vscn["plant"]["Ts"]
+        steps = max(1, round(vscn["run"]["duration"] / Ts))
+        physics = steps * max(1, round(Ts / tb["physics_timestep"]))
+        out.append(Cost("testbed.physics_timestep", 0.0, physics * PHYSICS_STEP_SECONDS,
+                        f"{physics:.3g} MuJoCo steps"))
+        if video or snapshot:
+            w, h = tb["video_width"], tb["video_height"]
+            frames = vscn["run"]["duration"] * tb["video_fps"] if video else 1
+            key = "testbed.video_width" if w >= h else "testbed.video_height"
+            # an RGB frame, the OpenGL buffers (RGBA + depth) and the encoder's copy
+            out.append(Cost(key, 16.0 * w * h, frames * w * h * FRAME_SECONDS_PER_PIXEL,
+                            f"{frames:.3g} frames of {w} x {h} px"))
+    return out
+
+
+def _check_models(runs):
+    """A ``testbed.model`` that is a folder is refused before MuJoCo (whose message about it
+    spans lines) sees it; a missing file gets MuJoCo's own message."""
+    for _, vscn, _kind in runs:
+        model = vscn["testbed"]["model"]
+        if model and Path(model).is_dir():
+            raise CliError(f"testbed.model: {model!r} is a folder; expected an MJCF (.xml) file")
+
+
+def _check_outputs(args, labels):
+    """Every file and the folder the command will write, checked before any work."""
+    from etpc.io.outputs import OutputError, check_output_file, check_output_folder
+    from etpc.io.run_options import check_run_outputs
+    names = [label for label, _, _ in labels]
+    try:
+        if args.out:
+            check_output_folder(args.out, "--out")
+        for option, path, suffix in (("--video", args.video, ".mp4"),
+                                     ("--snapshot", args.snapshot, ".png")):
+            if path:
+                for p in ([path] if len(names) == 1 else
+                          [_per_run(path, n, True) for n in names]):
+                    check_output_file(p, option, (suffix,))
+    except OutputError as exc:
+        raise CliError(str(exc)) from None
+    check_run_outputs(args, names)
+
+
+class _SummaryWriter:
+    """Observer writing ``summary.json`` (and the per-run CSV unless ``--log`` names it) in
+    the output folder as each run closes, interrupted or not."""
+
+    def __init__(self, out_dir, scn, several, write_log):
+        self.out_dir, self.scn, self.several, self.write_log = out_dir, scn, several, write_log
+        self.saved = {}
+
+    def observer(self, label):
+        """The closed-loop observer of run ``label``."""
+        return _RunSaver(self, label)
+
+    def save(self, label, result):
+        from etpc.simulate import LOG_COLUMNS
+
+        from .metrics import tracking_metrics
+        Ts = self.scn["plant"]["Ts"]
+        if self.write_log:
+            write_log_csv(self.out_dir / f"log-{_safe(label)}.csv", result.log, LOG_COLUMNS)
+        self.saved[label] = dict(result.summary, tracking=tracking_metrics(result, Ts))
+        _write_json(self.out_dir / "summary.json", {"scenario": self.scn["name"],
+                                                    "runs": self.saved}
+                    if self.several else self.saved[label])
+
+
+@dataclasses.dataclass
+class _RunSaver:
+    writer: _SummaryWriter
+    label: str
+
+    def on_sample(self, k, log):
+        pass
+
+    def on_close(self, result):
+        self.writer.save(self.label, result)
+
+
 def cmd_testbed(args):
     if args.scenario == "identify":
         return _cmd_identify(args)
-    from etpc.simulate import LOG_COLUMNS
+    from etpc.cli import check_run_budget
+    from etpc.io.outputs import output_folder
 
-    from .experiments import check_runs, run_experiment
-    from .metrics import tracking_metrics
+    from .experiments import check_runs, run_experiment, run_labels
     scn = scenario_from_args(args)
-    for option, path, suffix in (("--video", args.video, ".mp4"), ("--snapshot", args.snapshot,
-                                                                   ".png")):
-        if path and (Path(path).suffix.lower() != suffix or not Path(path).parent.is_dir()):
-            raise CliError(f"{option}: expected a {suffix} file in an existing folder, "
-                           f"got {path!r}")
+    try:
+        labels = run_labels(scn)
+    except ValueError as exc:            # a bad variant
+        raise CliError(str(exc)) from None
+    _check_outputs(args, labels)
+    _check_models(labels)
+    for _, vscn, kind in labels:
+        check_run_budget(vscn, testbed_costs([(None, vscn, kind)], bool(args.video),
+                                             bool(args.snapshot)), kinds=[kind])
     try:
         if args.video or args.snapshot:
             from .render import gl_backend
@@ -138,22 +234,15 @@ def cmd_testbed(args):
     several = len(labels) > 1
     out_dir = Path(args.out) if args.out else \
         Path("out") / f"{scn['name']}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    print(f"outputs: {out_dir}/", file=sys.stderr if args.json else sys.stdout)
-    saved = {}
-
-    def save(label, result):
-        Ts = scn["plant"]["Ts"]
-        write_log_csv(out_dir / f"log-{_safe(label)}.csv", result.log, LOG_COLUMNS)
-        saved[label] = dict(result.summary, tracking=tracking_metrics(result, Ts))
-        _write_json(out_dir / "summary.json", {"scenario": scn["name"], "runs": saved}
-                    if several else saved[label])
-
-    observers_for = _observers(args, scn, labels)
-    try:
-        results = run_experiment(scn, observers_for, on_result=save)
-    except ValueError as exc:            # e.g. a renderer that cannot start
-        raise CliError(str(exc)) from None
+    where = "" if args.out else " (name it with --out DIR)"
+    print(f"outputs: {out_dir}/{where}", file=sys.stderr if args.json else sys.stdout)
+    summaries = _SummaryWriter(out_dir, scn, several, write_log=not args.log)
+    observers_for = _observers(args, scn, labels, summaries)
+    with output_folder(out_dir):
+        try:
+            results = run_experiment(scn, observers_for)
+        except ValueError as exc:            # e.g. a renderer that cannot start
+            raise CliError(str(exc)) from None
     finish_runs(args, scn, results)
 
 

@@ -134,7 +134,12 @@ class OffscreenRenderer:
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
         self.backend = gl_backend()
         self._gl = _context(self.backend, self.width, self.height)
-        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        try:
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except mujoco.FatalError as exc:
+            self._gl.free()
+            raise TestbedError(f"testbed.video_width, testbed.video_height: {self.width} x "
+                               f"{self.height} px cannot be rendered offscreen ({exc})") from None
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._scene = mujoco.MjvScene(model, maxgeom=200)
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,

@@ -189,7 +189,7 @@ def test_an_exception_leaves_a_readable_file(tmp_path):
     rec = read_recording(path)
     assert len(rec.messages["/plant/output"]) == 7
     assert rec.summary["steps"] == 7 and rec.summary["interrupted"] is True
-    assert not (tmp_path / "fail.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 def test_divergence_leaves_a_readable_file(tmp_path, capsys):
@@ -211,9 +211,9 @@ def test_sigint_leaves_a_readable_file_and_plot(tmp_path):
          "--set", "controller.kind=proposed", "--mcap", str(path), "--quiet",
          "--plot", str(tmp_path / "long.png")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    part = tmp_path / "long.mcap.part"
     deadline = time.monotonic() + 60
-    while not part.exists() and proc.poll() is None and time.monotonic() < deadline:
+    while (not list(tmp_path.glob("long.mcap.*.part")) and proc.poll() is None
+           and time.monotonic() < deadline):
         time.sleep(0.05)
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)

@@ -60,7 +60,7 @@ def test_variants_with_several_kinds_are_labelled(tmp_path, capsys):
      "testbed.variants[0] (a): trigger.sigma_u"),
     (["--set", "testbed.variants=[{label='a'}, {label='a'}]"], "testbed.variants"),
     (["--set", "testbed.yaw_mode=loose"], "testbed.yaw_mode"),
-    (["--video", "/no/such/folder/v.mp4"], "--video: expected a .mp4 file in an existing folder"),
+    (["--video", "/no/such/folder/v.mp4"], "--video: folder '/no/such/folder' does not exist"),
     (["--snapshot", "frame.jpg"], "--snapshot: expected a .png file"),
 ])
 def test_bad_input_one_line_status_2(tmp_path, capsys, args, message):
@@ -105,7 +105,7 @@ def test_video_done_when(tmp_path, capsys):
         assert f.std() > 10                             # not a blank (uniform) frame
     assert np.abs(frames[0].astype(int) - frames[300]).mean() > 0.5   # the scene moves
     assert snap.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert not list(tmp_path.glob("*.part.*"))
+    assert not list(tmp_path.rglob("*.part*"))
 
 
 def test_snapshot_per_variant_and_size(tmp_path, capsys):
@@ -136,7 +136,8 @@ def test_missing_renderer_names_library_and_package(tmp_path):
 
 
 def test_interrupted_run_leaves_finished_outputs(tmp_path, capsys, monkeypatch):
-    """Ctrl-C in the second run: the first run's files are complete, the video is playable."""
+    """Ctrl-C in the second run: the first run's files are complete, the second's hold the
+    samples run so far (summary.json says how many), the videos are playable."""
     from etpc.testbed.plant import HoverPlant
     advance, calls = HoverPlant.advance, []
 
@@ -152,11 +153,14 @@ def test_interrupted_run_leaves_finished_outputs(tmp_path, capsys, monkeypatch):
                  "--out", str(tmp_path / "o")]) == 130
     assert "interrupted" in capsys.readouterr().err
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert list(summary["runs"]) == ["delayfree"]
+    assert list(summary["runs"]) == ["delayfree", "nocomp"]
+    assert summary["runs"]["delayfree"]["steps"] == 300
+    assert 140 <= summary["runs"]["nocomp"]["steps"] <= 160
     assert (tmp_path / "o" / "log-delayfree.csv").exists()
+    assert (tmp_path / "o" / "log-nocomp.csv").exists()
     assert len(_frames(tmp_path / "v-delayfree.mp4")[1]) == 90
     assert 40 <= len(_frames(tmp_path / "v-nocomp.mp4")[1]) <= 50
-    assert not list(tmp_path.glob("*.part.*"))
+    assert not list(tmp_path.rglob("*.part*"))
 
 
 def test_cli_and_schema_stay_light():

@@ -83,6 +83,8 @@ def check_output_file(path, option: str, suffixes=None, in_folder=None) -> Path:
     if path is None or str(path) == "":
         raise OutputError(f"{option}: expected a file name, got an empty string")
     path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{option}: {str(path)!r} is a folder; expected a file name")
     if suffixes and path.suffix.lower() not in suffixes:
         raise OutputError(f"{option}: expected a {' or '.join(suffixes)} file, got {str(path)!r}")
     if path.name in ("", ".", ".."):
@@ -90,8 +92,6 @@ def check_output_file(path, option: str, suffixes=None, in_folder=None) -> Path:
     if _virtual(path.resolve()) or _virtual(path.absolute()):
         raise OutputError(f"{option}: {str(path.parent)!r} is a virtual file system, not a "
                           "folder for files")
-    if path.is_dir():
-        raise OutputError(f"{option}: {str(path)!r} is a folder; expected a file name")
     if path.exists() and not stat.S_ISREG(path.stat().st_mode):
         raise OutputError(f"{option}: {str(path)!r} exists and is not a regular file")
     parent = path.parent

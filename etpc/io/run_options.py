@@ -47,22 +47,24 @@ def check_run_outputs(args, names, in_folder=None):
 
     from .outputs import OutputError, check_output_file
     names = list(names)
-    out = {}
+    out, notes = {}, []
     try:
         for option, suffixes in (("log", (".csv",)), ("mcap", (".mcap",)), ("plot", None)):
             path = getattr(args, option, None)
             if not path:
                 continue
+            check_output_file(path, f"--{option}", suffixes, in_folder)
             if option == "plot" or len(names) == 1:
                 paths = [path]
             else:
                 paths = [suffixed_path(path, name) for name in names]
-                print(f"etpc: --{option} {path}: one file per run: {', '.join(paths)}",
-                      file=sys.stderr)
+                notes.append(f"etpc: --{option} {path}: one file per run: {', '.join(paths)}")
             out[option] = [check_output_file(p, f"--{option}", suffixes, in_folder)
                            for p in paths]
     except OutputError as exc:
         raise CliError(str(exc)) from None
+    for note in notes:
+        print(note, file=sys.stderr)
     return out
 
 
