@@ -1,5 +1,5 @@
-"""The ``etpc`` console script: ``simulate``, ``list`` and ``sweep`` here, other subcommands by
-extension.
+"""The ``etpc`` console script: ``simulate``, ``list``, ``sweep`` and ``recover`` here, other
+subcommands by extension.
 
 Subcommands of the upper layers (``etpc.design``, ``etpc.testbed``, or another package) come
 from the ``etpc.commands`` entry points (:mod:`etpc.plugins`); each module has
@@ -227,7 +227,9 @@ def build_parser():
     p = sub.add_parser("list", help="list the built-in scenarios")
     p.set_defaults(func=cmd_list)
     from . import sweep_cli
+    from .io import recover
     sweep_cli.register(sub)
+    recover.register(sub)
     for module in plugins.modules("etpc.commands"):
         module.register(sub)
     return parser

@@ -497,7 +497,7 @@ def _execute(tasks, client, attempts=ATTEMPTS):
                 retry = client.submit(run_task, task, pure=False)
                 task_of[retry.key] = (task, tried + 1)
                 pending.add(retry)
-            else:
-                yield _failed(task, result, tried)
+            else:  # with raise_errors=False, result is a (type, exception, traceback) tuple
+                yield _failed(task, future.exception(), tried)
     finally:
         client.cancel([*futures, *pending.futures])

@@ -208,3 +208,84 @@ def test_grid_values_may_hold_commas():
     assert parse_grid(["network.sc.delay=[1,3],{kind='constant', value=2}"]) == [
         ("network.sc.delay", ("[1,3]", "{kind='constant', value=2}"))]
     assert row_columns(["a.b"])[:3] == ["a.b", "run.seed", "controller"]
+
+
+# --- faults: infrastructure failures are retried, error rows exit 3 ---------------------------
+
+def _flaky(failures, folder):
+    """run_task whose first ``failures`` calls per task die as a lost worker would (calls are
+    counted in files: dask hands each attempt its own copy of the function)."""
+    from distributed.comm import CommClosedError
+    real = sweep.run_task
+    folder.mkdir()
+
+    def run_task(task):
+        key = repr((task.point, task.seeds)).encode().hex()
+        calls = len(list(folder.glob(f"{key}-*"))) + 1
+        (folder / f"{key}-{calls}").touch()
+        if calls <= failures:
+            raise CommClosedError("in <TCP (closed)>: Stream is closed")
+        return real(task)
+    return run_task
+
+
+def test_a_lost_worker_is_retried_and_changes_no_row(tmp_path, capsys, monkeypatch):
+    from dask.distributed import LocalCluster
+    _sweep(capsys, tmp_path / "serial", "--workers", "0")
+    monkeypatch.setattr(sweep, "run_task", _flaky(sweep.ATTEMPTS - 1, tmp_path / "calls"))
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        _sweep(capsys, tmp_path / "flaky", "--scheduler", cluster.scheduler_address)
+    for name in ("runs.csv", "summary.csv"):
+        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "flaky" / name).read_bytes()
+
+
+def test_a_task_that_keeps_failing_exits_3_and_resume_reruns_it(tmp_path, capsys, monkeypatch):
+    from dask.distributed import LocalCluster
+    _sweep(capsys, tmp_path / "serial", "--workers", "0")
+    out = tmp_path / "lost"
+    argv = ["sweep", "example2", *SHORT, *GRID, "--seeds", "4", "--out", str(out)]
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        monkeypatch.setattr(sweep, "run_task", _flaky(sweep.ATTEMPTS, tmp_path / "calls"))
+        assert main([*argv, "--scheduler", cluster.scheduler_address]) == 3
+        err = capsys.readouterr().err
+        assert "ended with an error" in err and "exit status 3" in err
+        rows = _rows(out / "runs.csv")
+        assert rows and all(r["error"] == "infrastructure: CommClosedError after 3 attempts (a "
+                            "worker died or lost its connection; --resume runs it again)"
+                            for r in rows)
+        monkeypatch.undo()
+        assert main([*argv, "--scheduler", cluster.scheduler_address, "--resume"]) == 0
+    capsys.readouterr()
+    for name in ("runs.csv", "summary.csv"):
+        assert (tmp_path / "serial" / name).read_bytes() == (out / name).read_bytes()
+
+
+def test_error_rows_exit_3(tmp_path, capsys):
+    code = main(["sweep", "example1", "--set", "run.duration=2", "--seeds", "1", "--workers",
+                 "0", "--grid", "controller.K=[[-0.2951, -0.4439]],[[1.0, 1.0]]",
+                 "--out", str(tmp_path / "s")])
+    assert code == 3 and "1 runs ended with an error" in capsys.readouterr().err
+
+
+def _listening(processes):
+    out = []
+    for proc in processes:
+        for conn in proc.net_connections(kind="inet"):
+            if conn.status == "LISTEN":
+                out.append(conn.laddr.ip)
+    return out
+
+
+def test_local_cluster_listens_on_loopback_only():
+    import psutil
+
+    from etpc.sweep_cli import open_client
+    client, cluster = open_client(workers=1)
+    try:
+        me = psutil.Process()
+        addresses = _listening([me, *me.children(recursive=True)])
+    finally:
+        client.close()
+        cluster.close()
+    assert addresses, "the cluster should listen somewhere"
+    assert set(addresses) <= {"127.0.0.1", "::1"}, addresses

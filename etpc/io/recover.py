@@ -1,0 +1,136 @@
+"""``etpc recover``: a valid MCAP file from the ``.part`` file a killed recording left.
+
+A recording killed outright (SIGKILL, a power cut) cannot finalise: its ``NAME.RANDOM.part``
+file has no summary section and may end inside a chunk, so ``mcap``'s indexed reader (and
+``etpc report``) refuse it. :func:`recover` reads it sequentially with ``mcap``'s stream
+reader, keeps every schema, channel, metadata record and message of every complete chunk
+(the CRC of each is checked; the torn tail is dropped), and writes them, through
+:mod:`etpc.io.outputs`, to a finalised MCAP file with one more metadata record,
+``recovery``: ``interrupted = "true"``, the source file and the count of messages kept.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+__all__ = ["recover", "recovered_name", "register", "cmd_recover"]
+
+
+def recovered_name(part) -> Path:
+    """The file a ``.part`` file was meant to become: ``run.mcap.k2j9x1.part`` -> ``run.mcap``.
+
+    Examples
+    --------
+    >>> str(recovered_name("out/run.mcap.k2j9x1.part")), str(recovered_name("x.part"))
+    ('out/run.mcap', 'x.mcap')
+    """
+    part = Path(part)
+    name = re.sub(r"\.[^.]+\.part$", "", part.name)
+    if name == part.name:
+        name = re.sub(r"\.part$", "", name)
+    if not name.endswith(".mcap"):
+        name += ".mcap"
+    return part.with_name(name)
+
+
+def recover(part, out) -> dict:
+    """Copy every complete record of the MCAP stream in ``part`` into a valid file ``out``.
+
+    Parameters
+    ----------
+    part : str or Path
+        The unfinished recording.
+    out : str or Path
+        The file to write (atomically).
+
+    Returns
+    -------
+    dict
+        ``messages`` kept, ``channels``, ``complete`` (the source ended cleanly) and ``stop``
+        (why reading stopped: the reader's error, or "").
+
+    Raises
+    ------
+    ValueError
+        When ``part`` is not an MCAP stream at all (the message names it).
+    """
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import Writer
+
+    from .outputs import AtomicFile
+    part, out = Path(part), Path(out)
+    counts = {"messages": 0, "channels": 0, "complete": False, "stop": ""}
+    schema_ids, channel_ids = {}, {}
+    target = AtomicFile(out)
+    try:
+        with open(part, "rb") as src, open(target.tmp, "wb") as dst:
+            writer = Writer(dst)
+            writer.start(profile="", library="etpc recover")
+            try:
+                for record in StreamReader(src, validate_crcs=True).records:
+                    if isinstance(record, Schema):
+                        schema_ids[record.id] = writer.register_schema(
+                            record.name, record.encoding, record.data)
+                    elif isinstance(record, Channel):
+                        channel_ids[record.id] = writer.register_channel(
+                            record.topic, record.message_encoding,
+                            schema_ids.get(record.schema_id, 0), dict(record.metadata))
+                        counts["channels"] += 1
+                    elif isinstance(record, Message) and record.channel_id in channel_ids:
+                        writer.add_message(channel_ids[record.channel_id], record.log_time,
+                                           record.data, record.publish_time, record.sequence)
+                        counts["messages"] += 1
+                    elif isinstance(record, Metadata):
+                        writer.add_metadata(record.name, dict(record.metadata))
+                counts["complete"] = True
+            except Exception as exc:  # the torn tail: EndOfFile, a bad CRC, a short record
+                if not counts["channels"] and not schema_ids:
+                    raise ValueError(f"{part}: not an MCAP recording ({type(exc).__name__}: "
+                                     f"{exc})") from None
+                counts["stop"] = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+            writer.add_metadata("recovery", {"interrupted": "true", "source": part.name,
+                                             "messages": str(counts["messages"]),
+                                             "complete": str(counts["complete"]).lower()})
+            writer.finish()
+        target.commit()
+    except BaseException:
+        target.discard()
+        raise
+    return counts
+
+
+def register(subparsers) -> None:
+    """Add ``etpc recover`` to the ``etpc`` console script."""
+    p = subparsers.add_parser(
+        "recover", help="rebuild a valid MCAP file from the .part file of a killed recording",
+        description="Read FILE.part (left by a recording killed with SIGKILL) with mcap's "
+        "stream reader and write every complete chunk to a finalised MCAP file whose "
+        "metadata 'recovery' says interrupted = true.")
+    p.add_argument("part", metavar="FILE.part", help="the unfinished recording")
+    p.add_argument("--out", metavar="PATH.mcap",
+                   help="file to write (default: FILE.part's name without .RANDOM.part)")
+    p.set_defaults(func=cmd_recover)
+
+
+def cmd_recover(args) -> None:
+    from etpc.cli import CliError
+
+    from .outputs import OutputError, check_output_file
+    part = Path(args.part)
+    if not part.is_file():
+        raise CliError(f"FILE.part: no file {args.part!r}")
+    out = Path(args.out) if args.out else recovered_name(part)
+    try:
+        check_output_file(out, "--out", (".mcap",))
+    except OutputError as exc:
+        raise CliError(str(exc)) from None
+    if out.exists() and not args.out:
+        raise CliError(f"--out: {str(out)!r} exists; name the recovered file with --out")
+    try:
+        counts = recover(part, out)
+    except (ValueError, OSError) as exc:
+        raise CliError(str(exc)) from None
+    tail = "the file was complete" if counts["complete"] else f"stopped at {counts['stop']}"
+    print(f"recovered {counts['messages']} messages on {counts['channels']} channels ({tail})")

@@ -1,0 +1,114 @@
+"""Extreme and bad inputs: one line and exit 2 before any work, or a bounded successful run.
+
+Each case runs ``etpc`` in a subprocess whose address space is capped (RLIMIT_AS, 1 GB): an
+input that allocates past its estimate dies there instead of passing. The timeout is a guard
+against hangs, not a speed assertion.
+"""
+
+import os
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LIMIT = 1 << 30  # bytes of address space per case
+GUARD = 120      # s: a hang fails the test instead of the suite
+
+
+def _limit():
+    resource.setrlimit(resource.RLIMIT_AS, (LIMIT, LIMIT))
+
+
+def etpc(args, cwd):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+    return subprocess.run([sys.executable, "-m", "etpc", *args], cwd=cwd, env=env,
+                          preexec_fn=_limit, capture_output=True, text=True, timeout=GUARD)
+
+
+GRID = ",".join(str(i) for i in range(1, 1001))
+HOLD = '{kind = "uniform", low = 1, high = 17, hold = 100000000}'
+
+REFUSED = [
+    # group 1: memory
+    (["simulate", "example2", "--set", "run.duration=1e6"], "run.duration"),
+    (["simulate", "example2", "--set", "run.duration=1e8"], "run.duration"),
+    (["simulate", "example2", "--set", "run.duration=1e12"], "run.duration"),
+    (["simulate", "example2", "--set", "network.sc.bounds=[0,3000]"], "network.sc.bounds"),
+    (["simulate", "example2", "--set", "network.sc.bounds=[0,10000]"], "network.sc.bounds"),
+    (["simulate", "example2", "--set", "network.sc.delay=[1,1000000000]"], "network.sc.delay"),
+    (["design", "analyze", "example1", "--set", "network.sc.bounds=[0,5000]"],
+     "network.sc.bounds"),
+    (["sweep", "example1", "--seeds", "1", "--workers", "0", "--out", "s",
+      "--grid", f"trigger.sigma_u={GRID}", "--grid", f"trigger.sigma_y={GRID}"], "--grid"),
+    # group 2: one line instead of a traceback
+    (["sweep", "example1", "--seeds", "1", "--scheduler", "notaurl", "--out", "s"],
+     "--scheduler"),
+    (["simulate", "example1", "--set", "network.ca.bounds=[0,100000]"], "network.ca.bounds"),
+    (["testbed", "experiment1", "--set", "testbed.video_width=1000000000", "--video", "v.mp4",
+      "--out", "o"], "testbed.video_width"),
+    (["testbed", "experiment1", "--set", 'testbed.model="folder"', "--out", "o"],
+     "testbed.model"),
+    # group 3: outputs checked first
+    (["simulate", "example1", "--mcap", "/proc/x.mcap"], "--mcap"),
+    (["simulate", "example1", "--mcap", "folder"], "--mcap"),
+    (["simulate", "example1", "--log", "/nonexistent/x.csv"], "--log"),
+    (["testbed", "experiment1", "--out", "file.txt"], "--out"),
+    (["sweep", "example1", "--seeds", "1", "--workers", "0", "--out", "file.txt"], "--out"),
+    (["design", "ccl", "example1", "--out", "/nonexistent/d.toml"], "--out"),
+    (["testbed", "experiment1", "--mcap", "/proc/x.mcap", "--out", "o"], "--mcap"),
+    # group 5: unbounded work
+    (["testbed", "experiment1", "--set", "testbed.physics_timestep=1e-9", "--out", "o"],
+     "testbed.physics_timestep"),
+]
+
+
+@pytest.fixture
+def workdir(tmp_path):
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "file.txt").write_text("precious\n")
+    return tmp_path
+
+
+def _listing(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("args, key", REFUSED, ids=[" ".join(a)[:60] for a, _ in REFUSED])
+def test_refused_with_one_line_naming_the_key(workdir, args, key):
+    before = _listing(workdir)
+    proc = etpc(args, workdir)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("etpc: error: "), proc.stderr[-2000:]
+    assert key in lines[0]
+    assert _listing(workdir) == before           # nothing half-written, no empty --out
+    assert (workdir / "file.txt").read_text() == "precious\n"
+
+
+def test_corrupt_sweep_json_on_resume_is_one_line(workdir):
+    (workdir / "s").mkdir()
+    (workdir / "s" / "sweep.json").write_bytes(b"\xff\xfe{not json")
+    proc = etpc(["sweep", "example1", "--seeds", "1", "--workers", "0", "--out", "s",
+                 "--resume"], workdir)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "sweep.json" in proc.stderr
+
+
+@pytest.mark.parametrize("key, value", [
+    ("network.sc.delay", HOLD), ("disturbance.unknown_hold", "100000000")])
+def test_a_hold_longer_than_the_run_is_a_bounded_run(workdir, key, value):
+    proc = etpc(["simulate", "example2", "--set", "run.duration=4", "--set", f"{key}={value}",
+                 "--json"], workdir)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert '"stable": true' in proc.stdout
+
+
+def test_raising_the_limit_lets_the_run_start(workdir):
+    """The limit is a key: the same run is refused at 1 kB and runs at the default."""
+    args = ["simulate", "example1", "--set", "run.duration=4", "--json"]
+    small = etpc([*args, "--set", "run.max_memory=1e3"], workdir)
+    assert small.returncode == 2 and "run.max_memory is 1 kB" in small.stderr
+    assert etpc(args, workdir).returncode == 0
