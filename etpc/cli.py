@@ -19,7 +19,8 @@ import numpy as np
 from . import plugins
 
 __all__ = ["main", "CliError", "add_scenario_args", "add_run_args", "scenario_from_args",
-           "print_json", "write_log_csv", "summary_table", "suffixed_path", "run_guarded"]
+           "print_json", "write_log_csv", "summary_table", "suffixed_path", "run_guarded",
+           "check_run_budget", "one_line"]
 
 
 class CliError(Exception):
@@ -65,6 +66,18 @@ def scenario_from_args(args):
         return load_scenario(args.scenario, parse_overrides(args.overrides))
     except ScenarioError as exc:
         raise CliError(str(exc)) from None
+    # Last line of defence at the command line (the scenario loader names the key itself
+    # where it can): bytes that are not text, nesting past Python's stack, huge integers.
+    except UnicodeDecodeError as exc:
+        raise CliError(f"SCENARIO: {args.scenario}: not UTF-8 text ({exc.reason} at byte "
+                       f"{exc.start})") from None
+    except RecursionError:
+        raise CliError(f"SCENARIO: {args.scenario}: tables or arrays nested too deeply") from None
+    except OverflowError as exc:
+        raise CliError(f"SCENARIO: {args.scenario}: a number out of range ({exc})") from None
+    except OSError as exc:
+        raise CliError(f"SCENARIO: cannot read {args.scenario!r} ({exc.strerror or exc})") \
+            from None
 
 
 def _jsonable(obj):
@@ -235,6 +248,24 @@ def build_parser():
     return parser
 
 
+def one_line(message) -> str:
+    """``message`` with every character that could break it into lines (or is not
+    printable) escaped: an error names a user's key, and the key may hold a newline.
+
+    Examples
+    --------
+    >>> one_line("unknown key 'a\\nb'")
+    "unknown key 'a\\\\nb'"
+    """
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in str(message))
+
+
+def _error(exc):
+    print(f"etpc: error: {one_line(exc)}", file=sys.stderr)
+    return 2
+
+
 def _terminate(signum, frame):
     """SIGTERM handler: stop like Ctrl-C, so every file is finalised (exit status 143)."""
     global _terminated
@@ -268,8 +299,7 @@ def run_guarded(func, args):
     try:
         status = func(args)
     except CliError as exc:
-        print(f"etpc: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(exc)
     except KeyboardInterrupt:
         print("etpc: terminated" if _terminated else "etpc: interrupted", file=sys.stderr)
         return 143 if _terminated else 130
@@ -286,8 +316,7 @@ def main(argv=None):
         parser = build_parser()
         args = parser.parse_args(argv)
     except CliError as exc:
-        print(f"etpc: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(exc)
     return run_guarded(args.func, args)
 
 
