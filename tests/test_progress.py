@@ -37,3 +37,37 @@ def test_short_work_shows_nothing_before_the_delay():
     with progress_bar(10, "quick", stream=term, delay=60) as bar:
         bar.update(10)
     assert term.getvalue() == ""
+
+
+def _bar_on_a_pty(rows, cols):
+    """What a child process's bar prints to a pseudo-terminal of size rows x cols."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
+    code = ("from etpc.io.progress import progress_bar\n"
+            "with progress_bar(5, 'demo', delay=0) as bar:\n"
+            "    bar.update(5)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdin=slave, stderr=slave,
+                            stdout=subprocess.DEVNULL)
+    os.close(slave)
+    out = b""
+    try:
+        while chunk := os.read(master, 4096):
+            out += chunk
+    except OSError:  # EIO once the child has gone
+        pass
+    proc.wait(timeout=60)
+    os.close(master)
+    return out.decode(errors="replace")
+
+
+def test_bar_shows_on_any_terminal_even_one_of_size_zero():
+    for rows, cols in ((24, 80), (0, 0)):
+        shown = _bar_on_a_pty(rows, cols)
+        assert "demo" in shown and "/5" in shown, (rows, cols, shown)

@@ -8,11 +8,14 @@ terminal, when ``quiet`` is set, or when the work ends within ``delay`` seconds.
 
 from __future__ import annotations
 
+import io
+import os
 import sys
 
-__all__ = ["progress_bar", "ProgressObserver", "DELAY"]
+__all__ = ["progress_bar", "ProgressObserver", "DELAY", "FALLBACK_SIZE"]
 
 DELAY = 2.0  # s: shorter work shows no bar at all
+FALLBACK_SIZE = (80, 24)  # columns, rows of a terminal that reports no size
 
 
 def progress_bar(total, desc="", quiet=False, stream=None, delay=DELAY, unit="step"):
@@ -45,8 +48,21 @@ def progress_bar(total, desc="", quiet=False, stream=None, delay=DELAY, unit="st
     stream = sys.stderr if stream is None else stream
     isatty = getattr(stream, "isatty", None)
     enabled = not quiet and isatty is not None and isatty()
+    # A terminal that reports 0 x 0 (``script -q -c``, some CI consoles) is still a terminal:
+    # tqdm would fit the bar in zero rows and print nothing, so give it a size.
+    sized = all(_size(stream))
     return tqdm(total=total, desc=desc, file=stream, disable=not enabled, delay=delay,
-                unit=unit, leave=False, dynamic_ncols=True)
+                unit=unit, leave=False, dynamic_ncols=sized,
+                ncols=None if sized else FALLBACK_SIZE[0],
+                nrows=None if sized else FALLBACK_SIZE[1])
+
+
+def _size(stream) -> tuple[int, int]:
+    """(columns, rows) of the terminal behind ``stream``; zeros when it does not say."""
+    try:
+        return tuple(os.get_terminal_size(stream.fileno()))
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        return 0, 0
 
 
 class ProgressObserver:
