@@ -135,6 +135,34 @@ SUMMARY_FIELDS = ("sc_rate", "ca_rate", "iae", "steady_state_error", "max_abs_er
                   "delay_bound_violations")
 
 
+def violations_after_loss(result) -> int:
+    """Delay-bound violations of a run that follow a lost packet (an expected kind).
+
+    A violation is an instant where the receiver's packet, sent at T, is older than h_2
+    allows because the sender's next packet is overdue. When that next packet was lost, the
+    bound (5), h_2 = N + largest delay, counts N lost packets as N samples; under an event
+    trigger the lost packets are further apart than a sample, so such violations are
+    expected on a lossy link. Violations with no loss behind them (a delay outside declared
+    bounds, an arrival faster than h_1) are the ones to look at.
+    """
+    log, count = result.log, 0
+    for name in ("sc", "ca"):
+        link = getattr(result, f"{name}_link", None)
+        packets = getattr(link, "packets", None)
+        if not packets:
+            continue
+        k = np.flatnonzero(log[f"violation_{name}"])
+        if not k.size:
+            continue
+        stamps = np.array([p.timestamp for p in packets])
+        lost = np.array([p.lost for p in packets])
+        d = log[f"d_{name}"][k]
+        T = np.where(d >= 0, log["k"][k] - d, -1)
+        nxt = np.searchsorted(stamps, T, side="right")
+        count += int(np.sum(lost[np.minimum(nxt, len(lost) - 1)] & (nxt < len(lost))))
+    return count
+
+
 def summary_table(runs):
     """Readable table: one row per field, one column per controller kind."""
     kinds = list(runs)
@@ -149,6 +177,10 @@ def summary_table(runs):
                 cells.append(f"{v:.6g}")
             elif key == "k_w":
                 cells.append(" ".join(f"{x:.4f}" for x in np.ravel(v)))
+            elif key == "delay_bound_violations" and runs[kind].get("violations_after_loss"):
+                lost = runs[kind]["violations_after_loss"]
+                cells.append(f"{v} ({lost} after lost packets: expected)" if lost == v else
+                             f"{v} ({lost} after lost packets: expected; {v - lost} not)")
             else:
                 cells.append(str(v))
         rows.append((key, *cells))
@@ -201,6 +233,9 @@ def cmd_simulate(args):
 def finish_runs(args, scn, results):
     """Print the summaries (the ``--log`` CSVs were written as each run closed)."""
     summaries = {kind: res.summary for kind, res in results.items()}
+    for res in results.values():
+        if res.summary.get("delay_bound_violations"):
+            res.summary["violations_after_loss"] = violations_after_loss(res)
     paper_k_w = scn["controller"].get("paper_k_w")
     if paper_k_w is not None:
         for s in summaries.values():

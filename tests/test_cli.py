@@ -37,7 +37,7 @@ def test_log_csv(tmp_path, capsys):
     assert len(rows) == 20
     for col in ("k", "t", "r", "y_s", "u", "u_applied", "d_sc", "d_ca", "sc_sent", "ca_sent"):
         assert col in rows[0]
-    assert not (tmp_path / "run.csv.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 def test_list(capsys):
@@ -89,3 +89,52 @@ def test_override_creates_and_parses():
 def test_lossy_link_needs_a_cap(capsys):
     assert main(["simulate", "example1", "--set", "network.sc.loss={kind='bernoulli', p=0.1}"]) == 2
     assert "network.sc.max_consecutive_losses: must be >= 1" in capsys.readouterr().err
+
+
+LOSSY = ["--set", 'network.sc.loss={kind="bernoulli", p=0.3}', "--set",
+         "network.sc.max_consecutive_losses=2", "--set", "run.duration=20", "--set",
+         "controller.kind=proposed"]
+
+
+def test_violations_after_losses_are_explained(capsys):
+    out = _json(capsys, "simulate", "example2", *LOSSY, "--json")
+    assert out["delay_bound_violations"] > 0
+    assert out["violations_after_loss"] == out["delay_bound_violations"]
+    assert main(["simulate", "example2", *LOSSY]) == 0
+    assert "after lost packets: expected" in capsys.readouterr().out
+
+
+def test_violations_of_declared_bounds_are_not_excused(capsys):
+    out = _json(capsys, "simulate", "example2", "--set", "network.sc.bounds=[1,5]", "--set",
+                "run.duration=20", "--set", "controller.kind=proposed", "--json")
+    assert out["delay_bound_violations"] > 0 and out["violations_after_loss"] == 0
+    assert main(["simulate", "example2", "--set", "network.sc.bounds=[1,5]", "--set",
+                 "run.duration=20", "--set", "controller.kind=proposed"]) == 0
+    assert "expected" not in capsys.readouterr().out
+
+
+def test_every_written_file_is_named_on_stderr_with_json(tmp_path, capsys):
+    log, mcap = tmp_path / "r.csv", tmp_path / "r.mcap"
+    assert main(["simulate", "example1", "--set", "run.duration=2", "--json", "--log", str(log),
+                 "--mcap", str(mcap)]) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)                        # stdout stays one JSON object
+    assert f"wrote {log}" in captured.err and f"wrote {mcap}" in captured.err
+
+
+def test_a_planted_symlink_is_not_followed(tmp_path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me\n")
+    for name in ("r.csv.part", "r.csv.x.part"):
+        (tmp_path / name).symlink_to(victim)
+    assert main(["simulate", "example1", "--set", "run.duration=2", "--log",
+                 str(tmp_path / "r.csv")]) == 0
+    assert victim.read_text() == "keep me\n"
+    assert (tmp_path / "r.csv").read_text().startswith("k,")
+
+
+def test_several_kinds_say_their_file_names(tmp_path, capsys):
+    assert main(["simulate", "example2", "--set", "run.duration=1", "--log",
+                 str(tmp_path / "r.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "one file per run" in err and "r-proposed.csv" in err
