@@ -136,10 +136,14 @@ def _dotted_set(table, dotted, value):
 
 
 @st.composite
-def scenario_bytes(draw):
+def scenario_bytes(draw, gentle=False):
+    """A scenario file; ``gentle``: plausible values only, valid TOML (most of them run)."""
     table = json.loads(json.dumps(BASE))
     for key in draw(st.lists(st.sampled_from(KEYS), max_size=3, unique=True)):
-        _dotted_set(table, key, draw(st.one_of(plausible, plausible, plausible, values)))
+        _dotted_set(table, key, draw(plausible if gentle else
+                                     st.one_of(plausible, plausible, plausible, values)))
+    if gentle:
+        return tomli_w.dumps(table).encode()
     if draw(st.integers(0, 9)) == 0:
         table[draw(st.text(min_size=1, max_size=8))] = draw(values)
     try:
@@ -167,8 +171,12 @@ def scenario_bytes(draw):
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                  HealthCheck.function_scoped_fixture])
-@given(data=scenario_bytes(), sets=st.lists(st.tuples(set_keys, set_texts), max_size=3))
-def test_every_outcome_is_a_run_or_one_line(worker, tmp_path_factory, data, sets):
+@given(st.data())
+def test_every_outcome_is_a_run_or_one_line(worker, tmp_path_factory, draw):
+    gentle = draw.draw(st.booleans(), "gentle")
+    data = draw.draw(scenario_bytes(gentle), "scenario file")
+    sets = draw.draw(st.lists(st.tuples(st.sampled_from(KEYS), plausible.map(json.dumps))
+                              if gentle else st.tuples(set_keys, set_texts), max_size=3), "--set")
     folder = tmp_path_factory.mktemp("fuzz")
     (folder / "s.toml").write_bytes(data)
     argv = ["simulate", "s.toml", "--json", "--set", "run.max_wall_time=5"]
