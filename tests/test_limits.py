@@ -49,6 +49,8 @@ REFUSED = [
     (["simulate", "example1", "--set", "network.ca.bounds=[0,100000]"], "network.ca.bounds"),
     (["testbed", "experiment1", "--set", "testbed.video_width=1000000000", "--video", "v.mp4",
       "--out", "o"], "testbed.video_width"),
+    (["testbed", "experiment1", "--set", "testbed.video_width=30000", "--set", "run.duration=1",
+      "--video", "v.mp4", "--out", "o"], "testbed.video_width"),  # past OpenGL's frame size
     (["testbed", "experiment1", "--set", 'testbed.model="folder"', "--out", "o"],
      "testbed.model"),
     # group 3: outputs checked first

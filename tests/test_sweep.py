@@ -232,7 +232,7 @@ def _flaky(failures, folder):
 def test_a_lost_worker_is_retried_and_changes_no_row(tmp_path, capsys, monkeypatch):
     from dask.distributed import LocalCluster
     _sweep(capsys, tmp_path / "serial", "--workers", "0")
-    monkeypatch.setattr(sweep, "run_task", _flaky(sweep.ATTEMPTS - 1, tmp_path / "calls"))
+    monkeypatch.setattr(sweep, "run_task", _flaky(2, tmp_path / "calls"))  # 3 attempts
     with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
         _sweep(capsys, tmp_path / "flaky", "--scheduler", cluster.scheduler_address)
     for name in ("runs.csv", "summary.csv"):
@@ -245,7 +245,7 @@ def test_a_task_that_keeps_failing_exits_3_and_resume_reruns_it(tmp_path, capsys
     out = tmp_path / "lost"
     argv = ["sweep", "example2", *SHORT, *GRID, "--seeds", "4", "--out", str(out)]
     with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
-        monkeypatch.setattr(sweep, "run_task", _flaky(sweep.ATTEMPTS, tmp_path / "calls"))
+        monkeypatch.setattr(sweep, "run_task", _flaky(100, tmp_path / "calls"))
         assert main([*argv, "--scheduler", cluster.scheduler_address]) == 3
         err = capsys.readouterr().err
         assert "ended with an error" in err and "exit status 3" in err
