@@ -17,62 +17,26 @@ has an alarm: a leak or a hang fails the example instead of the machine.
 
 import json
 import os
-import subprocess
-import sys
 import tomllib
-from pathlib import Path
 
 import pytest
 import tomli_w
+from _cli_worker import start
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from etpc.scenario import SCHEMA, Field, find_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = int(os.environ.get("ETPC_FUZZ_EXAMPLES", "120"))
 MEMORY = 2 << 30     # bytes of address space of the worker
 ALARM = 60           # s per example: a hang fails it
 
-DRIVER = r"""
-import contextlib, io, json, os, resource, signal, sys, traceback
-resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[1]),) * 2)
-from etpc.cli import main
-def alarm(signum, frame):
-    raise TimeoutError("example took longer than the alarm")
-signal.signal(signal.SIGALRM, alarm)
-for line in sys.stdin:
-    req = json.loads(line)
-    os.chdir(req["cwd"])
-    out, err = io.StringIO(), io.StringIO()
-    signal.alarm(int(sys.argv[2]))
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            rc = main(req["argv"])
-    except BaseException:
-        rc = "traceback"
-        err.write(traceback.format_exc())
-    finally:
-        signal.alarm(0)
-    print(json.dumps({"rc": rc, "err": err.getvalue()}), flush=True)
-"""
-
 
 @pytest.fixture(scope="module")
 def worker():
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
-    proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(MEMORY), str(ALARM)],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
-
-    def run(argv, cwd):
-        proc.stdin.write(json.dumps({"argv": argv, "cwd": str(cwd)}) + "\n")
-        proc.stdin.flush()
-        line = proc.stdout.readline()
-        assert line, f"the worker died (memory cap or crash) on {argv}"
-        return json.loads(line)
+    run, stop = start(MEMORY, ALARM)
     yield run
-    proc.stdin.close()
-    proc.wait(timeout=30)
+    stop()
 
 
 BASE = tomllib.loads(find_scenario("example1").read_text())

@@ -1,31 +1,29 @@
 """Extreme and bad inputs: one line and exit 2 before any work, or a bounded successful run.
 
-Each case runs ``etpc`` in a subprocess whose address space is capped (RLIMIT_AS, 1 GB): an
-input that allocates past its estimate dies there instead of passing. The timeout is a guard
-against hangs, not a speed assertion.
+Every case runs in a worker process whose address space is capped (RLIMIT_AS, 1 GB, for the
+interpreter, numpy, MuJoCo and the command together): an input that allocates past its
+estimate fails there with a MemoryError instead of passing. The alarm is a guard against
+hangs, not a speed assertion.
 """
 
-import os
-import resource
-import subprocess
-import sys
-from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
+from _cli_worker import start
 
-ROOT = Path(__file__).resolve().parents[1]
-LIMIT = 1 << 30  # bytes of address space per case
-GUARD = 120      # s: a hang fails the test instead of the suite
-
-
-def _limit():
-    resource.setrlimit(resource.RLIMIT_AS, (LIMIT, LIMIT))
+LIMIT = 1 << 30  # bytes of address space of the worker
+GUARD = 120      # s per command: a hang fails the test instead of the suite
 
 
-def etpc(args, cwd):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
-    return subprocess.run([sys.executable, "-m", "etpc", *args], cwd=cwd, env=env,
-                          preexec_fn=_limit, capture_output=True, text=True, timeout=GUARD)
+@pytest.fixture(scope="module")
+def etpc():
+    run, stop = start(LIMIT, GUARD)
+
+    def command(args, cwd):
+        res = run(args, cwd)
+        return SimpleNamespace(returncode=res["rc"], stderr=res["err"], stdout=res["out"])
+    yield command
+    stop()
 
 
 GRID = ",".join(str(i) for i in range(1, 1001))
@@ -79,7 +77,7 @@ def _listing(folder):
 
 
 @pytest.mark.parametrize("args, key", REFUSED, ids=[" ".join(a)[:60] for a, _ in REFUSED])
-def test_refused_with_one_line_naming_the_key(workdir, args, key):
+def test_refused_with_one_line_naming_the_key(etpc, workdir, args, key):
     before = _listing(workdir)
     proc = etpc(args, workdir)
     assert proc.returncode == 2, proc.stderr[-2000:]
@@ -90,7 +88,7 @@ def test_refused_with_one_line_naming_the_key(workdir, args, key):
     assert (workdir / "file.txt").read_text() == "precious\n"
 
 
-def test_corrupt_sweep_json_on_resume_is_one_line(workdir):
+def test_corrupt_sweep_json_on_resume_is_one_line(etpc, workdir):
     (workdir / "s").mkdir()
     (workdir / "s" / "sweep.json").write_bytes(b"\xff\xfe{not json")
     proc = etpc(["sweep", "example1", "--seeds", "1", "--workers", "0", "--out", "s",
@@ -101,14 +99,14 @@ def test_corrupt_sweep_json_on_resume_is_one_line(workdir):
 
 @pytest.mark.parametrize("key, value", [
     ("network.sc.delay", HOLD), ("disturbance.unknown_hold", "100000000")])
-def test_a_hold_longer_than_the_run_is_a_bounded_run(workdir, key, value):
+def test_a_hold_longer_than_the_run_is_a_bounded_run(etpc, workdir, key, value):
     proc = etpc(["simulate", "example2", "--set", "run.duration=4", "--set", f"{key}={value}",
                  "--json"], workdir)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert '"stable": true' in proc.stdout
 
 
-def test_raising_the_limit_lets_the_run_start(workdir):
+def test_raising_the_limit_lets_the_run_start(etpc, workdir):
     """The limit is a key: the same run is refused at 1 kB and runs at the default."""
     args = ["simulate", "example1", "--set", "run.duration=4", "--json"]
     small = etpc([*args, "--set", "run.max_memory=1e3"], workdir)
