@@ -73,7 +73,7 @@ def scenario_from_args(args):
                        f"{exc.start})") from None
     except RecursionError:
         raise CliError(f"SCENARIO: {args.scenario}: tables or arrays nested too deeply") from None
-    except OverflowError as exc:
+    except (OverflowError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
         raise CliError(f"SCENARIO: {args.scenario}: a number out of range ({exc})") from None
     except OSError as exc:
         raise CliError(f"SCENARIO: cannot read {args.scenario!r} ({exc.strerror or exc})") \

@@ -88,6 +88,17 @@ def test_refused_with_one_line_naming_the_key(etpc, workdir, args, key):
     assert (workdir / "file.txt").read_text() == "precious\n"
 
 
+@pytest.mark.parametrize("text", [
+    b"[run]\nduration = " + b"9" * 5000 + b"\n",          # past Python's int-to-text limit
+    b"[run]\nduration = " + b"9" * 400 + b"\n",           # past a float
+    "[run]\nduration = 4 # é\n".encode("utf-16"),        # not UTF-8
+    b"x = " + b"[" * 5000 + b"]" * 5000 + b"\n"])          # past Python's stack
+def test_an_unreadable_scenario_file_is_one_line(etpc, workdir, text):
+    (workdir / "s.toml").write_bytes(text)
+    proc = etpc(["simulate", "s.toml"], workdir)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr[-2000:]
+
+
 def test_corrupt_sweep_json_on_resume_is_one_line(etpc, workdir):
     (workdir / "s").mkdir()
     (workdir / "s" / "sweep.json").write_bytes(b"\xff\xfe{not json")
