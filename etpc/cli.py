@@ -195,12 +195,13 @@ def runs_json(scn, runs):
     return {"scenario": scn["name"], "runs": runs}
 
 
-def check_run_budget(scn, extra=(), kinds=None):
+def check_run_budget(scn, extra=(), kinds=None, keep_log=True):
     """Refuse, as a CliError, a run whose estimated memory or time is past the scenario's
-    ``run.max_memory`` / ``run.max_wall_time`` (:func:`etpc.budget.check_budget`)."""
+    ``run.max_memory`` / ``run.max_wall_time`` (:func:`etpc.budget.check_budget`);
+    ``keep_log=False`` for a loop that keeps no per-sample arrays."""
     from .budget import check_budget
     try:
-        return check_budget(scn, extra, kinds)
+        return check_budget(scn, extra, kinds, keep_log)
     except ValueError as exc:
         raise CliError(str(exc)) from None
 

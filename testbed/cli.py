@@ -2,9 +2,13 @@
 
 ``etpc testbed SCENARIO [--set KEY=VALUE]... [--json] [--log PATH.csv] [--video PATH.mp4]
 [--snapshot PATH.png] [--out DIR]`` prints the summaries of ``etpc simulate`` (one column per
-run) and writes them, with per-run tracking figures and logs, into an output folder it names
-(default ``out/<scenario>-<UTC time>/``). ``etpc testbed identify [--set ...] [--json]``
-identifies the roll model (keys ``ks``, ``A``, ``B``, ``fit``) of experiment1's test-bed.
+run) and writes them, with per-run tracking figures, to ``summary.json`` in ``--out DIR``
+(default ``out/<scenario>-<UTC time>/``), and each run's CSV log there as ``log-RUN.csv``, or
+only to ``--log`` when it is given (the CSV is written once). Every output is checked, and the
+run's memory and work (MuJoCo steps, video frames) estimated, before any run starts; each file
+is written as its run closes, also on Ctrl-C or SIGTERM. ``etpc testbed identify [--set ...]
+[--json]`` identifies the roll model (keys ``ks``, ``A``, ``B``, ``fit``) of experiment1's
+test-bed.
 
 Light to import: MuJoCo is imported when the command runs.
 """

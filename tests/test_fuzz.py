@@ -12,7 +12,7 @@ The commands run in one worker process (started once, so an example costs a call
 interpreter start) whose address space is capped with ``RLIMIT_AS`` and whose every example
 has an alarm: a leak or a hang fails the example instead of the machine.
 
-``ETPC_FUZZ_EXAMPLES=2000`` runs the long campaign documented in docs/scale.md.
+``ETPC_FUZZ_EXAMPLES=2000`` runs the long campaign documented in docs/reliability.md.
 """
 
 import json
