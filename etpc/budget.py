@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Cost", "BudgetError", "run_costs", "check_budget", "link_h2", "human_bytes",
-           "human_seconds", "SAMPLE_SECONDS", "PACKET_BYTES"]
+           "human_seconds", "SAMPLE_SECONDS", "PACKET_BYTES", "register_engine_costs",
+           "engine_costs"]
 
 #: Seconds per sample of the scalar loop with a short window (measured ~40-60 µs under load).
 SAMPLE_SECONDS = 60e-6
@@ -39,6 +40,21 @@ TABLE_SECONDS = 0.7e-6
 PACKET_BYTES = 160
 #: Largest exponent of 10 a float64 holds (about 1.8e308): A^{-h} beyond it overflows.
 _MAX_EXP10 = 300.0
+
+
+_ENGINE_COSTS: dict = {}
+
+
+def register_engine_costs(engine: str, costs) -> None:
+    """Register ``costs(scn, kind) -> list[Cost]``: the extra terms of one run of a sweep
+    engine (the test-bed adds its MuJoCo steps), used by ``etpc sweep``."""
+    _ENGINE_COSTS[engine] = costs
+
+
+def engine_costs(engine: str, scn: dict, kind: str) -> list:
+    """The terms :func:`register_engine_costs` registered for ``engine`` (none by default)."""
+    costs = _ENGINE_COSTS.get(engine)
+    return list(costs(scn, kind)) if costs is not None else []
 
 
 class BudgetError(ValueError):
@@ -189,8 +205,9 @@ def run_costs(scn: dict, kinds=None, keep_log: bool = True) -> list[Cost]:
         (h_sc, k_sc), (h_ca, k_ca) = h2["sc"], h2["ca"]
         window = max(h_sc, h_ca)
         entries = (h_sc + 1) * nz * window * m
-        # U, V, their interleaved product matrix (2 W m wide) and the copies made on the way.
-        memory = 48.0 * entries + 8.0 * (h_sc + 1) * (2 * n * n + nz * nz) + 24.0 * h_ca * n * m
+        # U, V, their interleaved product matrix (2 W m wide), the copies made on the way and
+        # the schedule loop's temporaries: 56 bytes per entry (52 measured with tracemalloc).
+        memory = 56.0 * entries + 8.0 * (h_sc + 1) * (2 * n * n + nz * nz) + 24.0 * h_ca * n * m
         seconds = TABLE_SECONDS * (h_sc + 1) * window + steps * WINDOW_SECONDS * 2 * nz * window
         costs.append(Cost(k_sc if h_sc >= h_ca else k_ca, memory, seconds,
                           f"ESO tables for SC delays 0..{h_sc}, window {window}"))

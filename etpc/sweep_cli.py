@@ -98,7 +98,7 @@ def check_plan_budget(plan):
     """
     import tomllib
 
-    from .budget import BudgetError, check_budget, human_bytes
+    from .budget import BudgetError, check_budget, engine_costs, human_bytes
     from .scenario import find_scenario, load_raw
     points = math.prod(len(values) for _, values in plan.grid)
     base = load_raw(tomllib.loads(find_scenario(plan.scenario).read_text()), plan.overrides,
@@ -117,7 +117,7 @@ def check_plan_budget(plan):
     for point, scn in zip(plan.points(), plan.scenarios()):
         try:
             for kind in scn["controller"]["kind"]:   # a task holds one run at a time
-                check_budget(scn, kinds=[kind])
+                check_budget(scn, engine_costs(plan.engine, scn, kind), kinds=[kind])
         except BudgetError as exc:
             where = ", ".join(f"{k}={v}" for k, v in point)
             raise BudgetError(f"{exc} [grid point {where}]" if where else str(exc)) from None

@@ -52,6 +52,8 @@ def register(subparsers):
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default: out/<scenario>-<UTC time>)")
     p.set_defaults(func=cmd_testbed)
+    from etpc.budget import register_engine_costs
+    register_engine_costs("testbed", lambda scn, kind: testbed_costs([(None, scn, kind)]))
 
 
 def _safe(label):

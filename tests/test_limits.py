@@ -62,6 +62,8 @@ REFUSED = [
     # group 5: unbounded work
     (["testbed", "experiment1", "--set", "testbed.physics_timestep=1e-9", "--out", "o"],
      "testbed.physics_timestep"),
+    (["sweep", "experiment1", "--testbed", "--seeds", "1", "--workers", "0", "--out", "s",
+      "--set", "testbed.physics_timestep=1e-9"], "testbed.physics_timestep"),
 ]
 
 
@@ -123,3 +125,27 @@ def test_raising_the_limit_lets_the_run_start(etpc, workdir):
     small = etpc([*args, "--set", "run.max_memory=1e3"], workdir)
     assert small.returncode == 2 and "run.max_memory is 1 kB" in small.stderr
     assert etpc(args, workdir).returncode == 0
+
+
+@pytest.mark.parametrize("overrides", [
+    [("run.duration", "300"), ("controller.kind", "proposed")],       # the log dominates
+    [("network.sc.bounds", "[0,600]")],                                 # the ESO tables do
+], ids=["log", "tables"])
+def test_the_estimate_bounds_what_a_run_allocates(overrides):
+    """The estimate is an upper bound of the run's peak allocation, and not a loose one."""
+    import tracemalloc
+
+    from etpc.budget import run_costs
+    from etpc.runner import simulate_scenario
+    from etpc.scenario import load_scenario
+    scn = load_scenario("example2" if overrides[0][0] == "run.duration" else "example1",
+                        overrides)
+    estimate = sum(c.memory for c in run_costs(scn))
+    tracemalloc.start()
+    try:
+        for kind in scn["controller"]["kind"]:
+            simulate_scenario(scn, kind)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= estimate <= 4 * peak, (peak, estimate)
