@@ -138,3 +138,16 @@ def test_several_kinds_say_their_file_names(tmp_path, capsys):
                  str(tmp_path / "r.csv")]) == 0
     err = capsys.readouterr().err
     assert "one file per run" in err and "r-proposed.csv" in err
+
+
+def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
+    from etpc.io.outputs import atomic_open
+    target = tmp_path / "a.csv"
+    target.write_text("old\n")
+    with pytest.raises(RuntimeError), atomic_open(target) as fh:
+        fh.write("half")
+        raise RuntimeError("disk full")
+    assert target.read_text() == "old\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a.csv"]
+    with atomic_open(target) as fh:
+        fh.write("new\n")
+    assert target.read_text() == "new\n" and len(list(tmp_path.iterdir())) == 1

@@ -55,7 +55,7 @@ def _writable_folder(folder: Path, option: str) -> None:
         raise OutputError(f"{option}: folder {str(folder)!r} is not writable")
 
 
-def check_output_file(path, option: str, suffixes=None, in_folder=None) -> Path:
+def check_output_file(path, option: str, suffixes=None) -> Path:
     """Check that ``path`` can be written as a regular file; return it as a Path.
 
     Parameters
@@ -65,9 +65,10 @@ def check_output_file(path, option: str, suffixes=None, in_folder=None) -> Path:
         The option or key to name in the error (``"--mcap"``).
     suffixes : sequence of str, optional
         Accepted extensions, lower case with the dot (``(".mcap",)``).
-    in_folder : Path, optional
-        A folder the command will create first (its ``--out``): a relative ``path`` is
-        resolved in it, and its parent is what must exist.
+
+    Returns
+    -------
+    Path
 
     Raises
     ------
@@ -94,11 +95,7 @@ def check_output_file(path, option: str, suffixes=None, in_folder=None) -> Path:
                           "folder for files")
     if path.exists() and not stat.S_ISREG(path.stat().st_mode):
         raise OutputError(f"{option}: {str(path)!r} exists and is not a regular file")
-    parent = path.parent
-    if in_folder is not None and not Path(in_folder).is_dir() and \
-            Path(os.path.abspath(parent)) == Path(os.path.abspath(in_folder)):
-        return path  # created by output_folder; check_output_folder checked its parent
-    _writable_folder(parent if str(parent) else Path("."), option)
+    _writable_folder(path.parent if str(path.parent) else Path("."), option)
     return path
 
 

@@ -34,7 +34,7 @@ def add_run_output_args(parser):
     parser.set_defaults(observers_for=observers_for)
 
 
-def check_run_outputs(args, names, in_folder=None):
+def check_run_outputs(args, names):
     """Check every file the run options in ``args`` will write for runs ``names`` (kinds or
     labels), before any work; return them as ``{option: [paths]}``.
 
@@ -53,13 +53,13 @@ def check_run_outputs(args, names, in_folder=None):
             path = getattr(args, option, None)
             if not path:
                 continue
-            check_output_file(path, f"--{option}", suffixes, in_folder)
+            check_output_file(path, f"--{option}", suffixes)
             if option == "plot" or len(names) == 1:
                 paths = [path]
             else:
                 paths = [suffixed_path(path, name) for name in names]
                 notes.append(f"etpc: --{option} {path}: one file per run: {', '.join(paths)}")
-            out[option] = [check_output_file(p, f"--{option}", suffixes, in_folder)
+            out[option] = [check_output_file(p, f"--{option}", suffixes)
                            for p in paths]
     except OutputError as exc:
         raise CliError(str(exc)) from None
