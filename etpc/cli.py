@@ -163,8 +163,10 @@ def violations_after_loss(result) -> int:
     return count
 
 
-def summary_table(runs):
-    """Readable table: one row per field, one column per controller kind."""
+def summary_table(runs, after_loss=None):
+    """Readable table: one row per field, one column per controller kind; ``after_loss``
+    (kind -> :func:`violations_after_loss`) explains the delay-bound violations."""
+    after_loss = after_loss or {}
     kinds = list(runs)
     rows = [("", *kinds)]
     for key in SUMMARY_FIELDS + ("k_w",):
@@ -177,8 +179,8 @@ def summary_table(runs):
                 cells.append(f"{v:.6g}")
             elif key == "k_w":
                 cells.append(" ".join(f"{x:.4f}" for x in np.ravel(v)))
-            elif key == "delay_bound_violations" and runs[kind].get("violations_after_loss"):
-                lost = runs[kind]["violations_after_loss"]
+            elif key == "delay_bound_violations" and after_loss.get(kind):
+                lost = after_loss[kind]
                 cells.append(f"{v} ({lost} after lost packets: expected)" if lost == v else
                              f"{v} ({lost} after lost packets: expected; {v - lost} not)")
             else:
@@ -234,9 +236,6 @@ def cmd_simulate(args):
 def finish_runs(args, scn, results):
     """Print the summaries (the ``--log`` CSVs were written as each run closed)."""
     summaries = {kind: res.summary for kind, res in results.items()}
-    for res in results.values():
-        if res.summary.get("delay_bound_violations"):
-            res.summary["violations_after_loss"] = violations_after_loss(res)
     paper_k_w = scn["controller"].get("paper_k_w")
     if paper_k_w is not None:
         for s in summaries.values():
@@ -245,7 +244,9 @@ def finish_runs(args, scn, results):
         print_json(runs_json(scn, summaries))
     else:
         print(f"scenario {scn['name']}: {summaries[next(iter(summaries))]['duration']:.2f} s")
-        print(summary_table(summaries))
+        print(summary_table(summaries, {kind: violations_after_loss(res)
+                                        for kind, res in results.items()
+                                        if res.summary["delay_bound_violations"]}))
 
 
 def suffixed_path(path, kind):

@@ -98,18 +98,17 @@ LOSSY = ["--set", 'network.sc.loss={kind="bernoulli", p=0.3}', "--set",
 
 def test_violations_after_losses_are_explained(capsys):
     out = _json(capsys, "simulate", "example2", *LOSSY, "--json")
-    assert out["delay_bound_violations"] > 0
-    assert out["violations_after_loss"] == out["delay_bound_violations"]
+    n = out["delay_bound_violations"]
+    assert n > 0
     assert main(["simulate", "example2", *LOSSY]) == 0
-    assert "after lost packets: expected" in capsys.readouterr().out
+    assert f"{n} ({n} after lost packets: expected)" in capsys.readouterr().out
 
 
 def test_violations_of_declared_bounds_are_not_excused(capsys):
-    out = _json(capsys, "simulate", "example2", "--set", "network.sc.bounds=[1,5]", "--set",
-                "run.duration=20", "--set", "controller.kind=proposed", "--json")
-    assert out["delay_bound_violations"] > 0 and out["violations_after_loss"] == 0
-    assert main(["simulate", "example2", "--set", "network.sc.bounds=[1,5]", "--set",
-                 "run.duration=20", "--set", "controller.kind=proposed"]) == 0
+    argv = ["simulate", "example2", "--set", "network.sc.bounds=[1,5]", "--set",
+            "run.duration=20", "--set", "controller.kind=proposed"]
+    assert _json(capsys, *argv, "--json")["delay_bound_violations"] > 0
+    assert main(argv) == 0
     assert "expected" not in capsys.readouterr().out
 
 
