@@ -1,5 +1,5 @@
-"""The ``etpc`` console script: ``simulate``, ``list`` and ``sweep`` here, other subcommands by
-extension.
+"""The ``etpc`` console script: ``simulate``, ``list``, ``sweep`` and ``recover`` here, other
+subcommands by extension.
 
 Subcommands of the upper layers (``etpc.design``, ``etpc.testbed``, or another package) come
 from the ``etpc.commands`` entry points (:mod:`etpc.plugins`); each module has
@@ -19,7 +19,8 @@ import numpy as np
 from . import plugins
 
 __all__ = ["main", "CliError", "add_scenario_args", "add_run_args", "scenario_from_args",
-           "print_json", "write_log_csv", "summary_table", "suffixed_path", "run_guarded"]
+           "print_json", "write_log_csv", "summary_table", "suffixed_path", "run_guarded",
+           "check_run_budget", "one_line"]
 
 
 class CliError(Exception):
@@ -65,6 +66,18 @@ def scenario_from_args(args):
         return load_scenario(args.scenario, parse_overrides(args.overrides))
     except ScenarioError as exc:
         raise CliError(str(exc)) from None
+    # Last line of defence at the command line (the scenario loader names the key itself
+    # where it can): bytes that are not text, nesting past Python's stack, huge integers.
+    except UnicodeDecodeError as exc:
+        raise CliError(f"SCENARIO: {args.scenario}: not UTF-8 text ({exc.reason} at byte "
+                       f"{exc.start})") from None
+    except RecursionError:
+        raise CliError(f"SCENARIO: {args.scenario}: tables or arrays nested too deeply") from None
+    except (OverflowError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
+        raise CliError(f"SCENARIO: {args.scenario}: a number out of range ({exc})") from None
+    except OSError as exc:
+        raise CliError(f"SCENARIO: cannot read {args.scenario!r} ({exc.strerror or exc})") \
+            from None
 
 
 def _jsonable(obj):
@@ -109,23 +122,51 @@ def write_log_csv(path, log, columns):
         n, c = _columns(log, key)
         names += n
         cols += c
-    tmp = f"{path}.part"
-    with open(tmp, "w", newline="") as fh:
+    from .io.outputs import atomic_open
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(names)
         for row in zip(*cols):
             writer.writerow([int(v) if isinstance(v, (np.bool_, bool)) else
                              (v.item() if hasattr(v, "item") else v) for v in row])
-    import os
-    os.replace(tmp, path)
 
 
 SUMMARY_FIELDS = ("sc_rate", "ca_rate", "iae", "steady_state_error", "max_abs_error", "stable",
                   "delay_bound_violations")
 
 
-def summary_table(runs):
-    """Readable table: one row per field, one column per controller kind."""
+def violations_after_loss(result) -> int:
+    """Delay-bound violations of a run that follow a lost packet (an expected kind).
+
+    A violation is an instant where the receiver's packet, sent at T, is older than h_2
+    allows because the sender's next packet is overdue. When that next packet was lost, the
+    bound (5), h_2 = N + largest delay, counts N lost packets as N samples; under an event
+    trigger the lost packets are further apart than a sample, so such violations are
+    expected on a lossy link. Violations with no loss behind them (a delay outside declared
+    bounds, an arrival faster than h_1) are the ones to look at.
+    """
+    log, count = result.log, 0
+    for name in ("sc", "ca"):
+        link = getattr(result, f"{name}_link", None)
+        packets = getattr(link, "packets", None)
+        if not packets:
+            continue
+        k = np.flatnonzero(log[f"violation_{name}"])
+        if not k.size:
+            continue
+        stamps = np.array([p.timestamp for p in packets])
+        lost = np.array([p.lost for p in packets])
+        d = log[f"d_{name}"][k]
+        T = np.where(d >= 0, log["k"][k] - d, -1)
+        nxt = np.searchsorted(stamps, T, side="right")
+        count += int(np.sum(lost[np.minimum(nxt, len(lost) - 1)] & (nxt < len(lost))))
+    return count
+
+
+def summary_table(runs, after_loss=None):
+    """Readable table: one row per field, one column per controller kind; ``after_loss``
+    (kind -> :func:`violations_after_loss`) explains the delay-bound violations."""
+    after_loss = after_loss or {}
     kinds = list(runs)
     rows = [("", *kinds)]
     for key in SUMMARY_FIELDS + ("k_w",):
@@ -138,6 +179,10 @@ def summary_table(runs):
                 cells.append(f"{v:.6g}")
             elif key == "k_w":
                 cells.append(" ".join(f"{x:.4f}" for x in np.ravel(v)))
+            elif key == "delay_bound_violations" and after_loss.get(kind):
+                lost = after_loss[kind]
+                cells.append(f"{v} ({lost} after lost packets: expected)" if lost == v else
+                             f"{v} ({lost} after lost packets: expected; {v - lost} not)")
             else:
                 cells.append(str(v))
         rows.append((key, *cells))
@@ -152,6 +197,17 @@ def runs_json(scn, runs):
     return {"scenario": scn["name"], "runs": runs}
 
 
+def check_run_budget(scn, extra=(), kinds=None, keep_log=True):
+    """Refuse, as a CliError, a run whose estimated memory or time is past the scenario's
+    ``run.max_memory`` / ``run.max_wall_time`` (:func:`etpc.budget.check_budget`);
+    ``keep_log=False`` for a loop that keeps no per-sample arrays."""
+    from .budget import check_budget
+    try:
+        return check_budget(scn, extra, kinds, keep_log)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
 def _check_buildable(scn, build):
     """Build every kind before running any: a half-valid scenario never starts."""
     try:
@@ -162,8 +218,11 @@ def _check_buildable(scn, build):
 
 
 def cmd_simulate(args):
+    from .io.run_options import check_run_outputs
     from .runner import build_run, simulate_scenario
     scn = scenario_from_args(args)
+    check_run_outputs(args, scn["controller"]["kind"])
+    check_run_budget(scn)
     _check_buildable(scn, build_run)
     observers_for = getattr(args, "observers_for", None)
     runs = {}
@@ -175,22 +234,19 @@ def cmd_simulate(args):
 
 
 def finish_runs(args, scn, results):
-    """Print the summaries and write the ``--log`` CSV (one file per kind when several)."""
-    from .simulate import LOG_COLUMNS
+    """Print the summaries (the ``--log`` CSVs were written as each run closed)."""
     summaries = {kind: res.summary for kind, res in results.items()}
     paper_k_w = scn["controller"].get("paper_k_w")
     if paper_k_w is not None:
         for s in summaries.values():
             s["paper_k_w"] = paper_k_w
-    if args.log:
-        for kind, res in results.items():
-            path = args.log if len(results) == 1 else suffixed_path(args.log, kind)
-            write_log_csv(path, res.log, LOG_COLUMNS)
     if args.json:
         print_json(runs_json(scn, summaries))
     else:
         print(f"scenario {scn['name']}: {summaries[next(iter(summaries))]['duration']:.2f} s")
-        print(summary_table(summaries))
+        print(summary_table(summaries, {kind: violations_after_loss(res)
+                                        for kind, res in results.items()
+                                        if res.summary["delay_bound_violations"]}))
 
 
 def suffixed_path(path, kind):
@@ -221,28 +277,78 @@ def build_parser():
     p = sub.add_parser("list", help="list the built-in scenarios")
     p.set_defaults(func=cmd_list)
     from . import sweep_cli
+    from .io import recover
     sweep_cli.register(sub)
+    recover.register(sub)
     plugins.register_commands(sub)
     return parser
 
 
+def one_line(message) -> str:
+    """``message`` with every character that could break it into lines (or is not
+    printable) escaped: an error names a user's key, and the key may hold a newline.
+
+    Examples
+    --------
+    >>> one_line("unknown key 'a\\nb'")
+    "unknown key 'a\\\\nb'"
+    """
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in str(message))
+
+
+def _error(exc):
+    print(f"etpc: error: {one_line(exc)}", file=sys.stderr)
+    return 2
+
+
+def _terminate(signum, frame):
+    """SIGTERM handler: stop like Ctrl-C, so every file is finalised (exit status 143)."""
+    global _terminated
+    _terminated = True
+    raise KeyboardInterrupt
+
+
+_terminated = False
+
+
+def _report_written(args):
+    """Say which files the command wrote (stderr when stdout carries --json)."""
+    from .io.outputs import written
+    stream = sys.stderr if getattr(args, "json", False) else sys.stdout
+    for path in written():
+        print(f"wrote {path}", file=stream)
+
+
 def run_guarded(func, args):
-    """Run a command; CliError and bad values print one line and return 2."""
+    """Run a command; CliError and bad values print one line and return 2, Ctrl-C 130 and
+    SIGTERM 143 (after the files of the runs so far are finalised); say what was written."""
+    from .io.outputs import reset_written
+    global _terminated
+    _terminated = False
+    reset_written()
+    import signal
+    import threading
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        func(args)
+        status = func(args)
     except CliError as exc:
-        print(f"etpc: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(exc)
     except ModuleNotFoundError as exc:  # a command of an extra that is not installed
         message = plugins.missing_extra(getattr(args, "command", None), exc)
         if message is None:
             raise
-        print(f"etpc: error: {message}", file=sys.stderr)
-        return 2
+        return _error(message)
     except KeyboardInterrupt:
-        print("etpc: interrupted", file=sys.stderr)
-        return 130
-    return 0
+        print("etpc: terminated" if _terminated else "etpc: interrupted", file=sys.stderr)
+        return 143 if _terminated else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        _report_written(args)
+    return status if isinstance(status, int) else 0
 
 
 def main(argv=None):
@@ -251,8 +357,7 @@ def main(argv=None):
         parser = build_parser()
         args = parser.parse_args(argv)
     except CliError as exc:
-        print(f"etpc: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(exc)
     return run_guarded(args.func, args)
 
 

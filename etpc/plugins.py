@@ -27,6 +27,7 @@ install 'etpc[design]'`` (:func:`missing_extra`), instead of a traceback: a core
 from __future__ import annotations
 
 import argparse
+import functools
 import re
 from collections.abc import Callable
 from importlib import metadata
@@ -46,8 +47,9 @@ _COMMAND_EXTRAS: dict[str, tuple[str, str]] = {
 }
 
 
-def _entry_points(group: str) -> list[metadata.EntryPoint]:
-    return sorted(metadata.entry_points(group=group), key=lambda ep: ep.name)
+@functools.cache  # a scan of every installed distribution: once per process, not per scenario
+def _entry_points(group: str) -> tuple[metadata.EntryPoint, ...]:
+    return tuple(sorted(metadata.entry_points(group=group), key=lambda ep: ep.name))
 
 
 def modules(group: str) -> list[ModuleType]:

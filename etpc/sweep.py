@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .io.outputs import open_append, write_text
+
 __all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "SweepPlan", "Task",
            "run_task", "row_columns", "run_sweep", "summarize_rows", "summary_columns",
            "summary_table", "SweepError", "testbed_simulator"]
@@ -287,7 +289,7 @@ class _RowWriter:
 
     def __init__(self, path, columns, fresh):
         self.columns = columns
-        self.fh = open(path, "w" if fresh else "a", newline="")
+        self.fh = open_append(path, fresh)
         if fresh:
             self.write([dict(zip(columns, columns))])
 
@@ -304,12 +306,11 @@ class _RowWriter:
 
 def _write_csv(path, columns, rows):
     """Whole file at once: written aside, then renamed over ``path``."""
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "w", newline="") as fh:
+    from .io.outputs import atomic_open
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(columns)
         writer.writerows([_cell(row.get(c)) for c in columns] for row in rows)
-    os.replace(tmp, path)
 
 
 # --- summary -----------------------------------------------------------------------------------
@@ -386,7 +387,14 @@ def _prepare(out, plan, resume):
             raise SweepError(f"--resume: {out} has runs.csv but no sweep.json; choose another "
                              "--out")
         return []
-    old = json.loads(spec_path.read_text())
+    try:
+        old = json.loads(spec_path.read_bytes())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise SweepError(f"--resume: {spec_path} is not a sweep description ({exc}); repeat "
+                         "the sweep in another --out") from None
+    if not isinstance(old, dict):
+        raise SweepError(f"--resume: {spec_path} is not a sweep description; repeat the sweep "
+                         "in another --out")
     if old != plan.spec():
         diff = sorted(k for k in plan.spec() if old.get(k) != plan.spec()[k])
         raise SweepError(f"--resume: {out} holds a sweep with other {', '.join(diff)}; "
@@ -424,12 +432,16 @@ def run_sweep(plan, out, client=None, resume=False, progress=None):
         raise SweepError(str(exc)) from None
     keys = plan.keys
     columns = row_columns(keys)
-    done = {_row_key(r, keys): r for r in _prepare(out, plan, resume)}
-    fresh = not done
+    previous = _prepare(out, plan, resume)
+    fresh = not previous
+    if fresh:  # nothing to keep: at most a header or a torn line of a killed sweep
+        (out / "runs.csv").unlink(missing_ok=True)
+    # rows lost to the infrastructure (a dead worker) are run again
+    done = {_row_key(r, keys): r for r in previous if not r["error"].startswith(INFRA_PREFIX)}
     tasks = plan.tasks(scenarios)
     todo = [t for t in tasks if not all(_key(t.point, s, k) in done for s in t.seeds
                                         for k in t.scenario["controller"]["kind"])]
-    (out / "sweep.json").write_text(json.dumps(plan.spec(), indent=1) + "\n")
+    write_text(out / "sweep.json", json.dumps(plan.spec(), indent=1) + "\n")
     writer = _RowWriter(out / "runs.csv", columns, fresh)
     try:
         for i, rows in enumerate(_execute(todo, client)):
@@ -449,24 +461,43 @@ def run_sweep(plan, out, client=None, resume=False, progress=None):
     return summary
 
 
-def _failed(task, exc):
-    """Rows of a task that failed as a whole (e.g. its worker died)."""
-    return [_row(task, seed, kind, error=_error(exc))
+#: Start of the ``error`` of a run lost to the infrastructure, not to its scenario: such rows
+#: do not count as done, so ``--resume`` runs them again.
+INFRA_PREFIX = "infrastructure: "
+#: Attempts of a task whose worker dies or loses its connection before it becomes error rows.
+ATTEMPTS = 3
+
+
+def _failed(task, exc, attempts):
+    """Rows of a task that failed as a whole (its worker died, the connection closed):
+    run_task itself turns every error of a run into that run's row."""
+    message = (f"{INFRA_PREFIX}{type(exc).__name__} after {attempts} attempts (a worker died or "
+               "lost its connection; --resume runs it again)")
+    return [_row(task, seed, kind, error=message)
             for kind in task.scenario["controller"]["kind"] for seed in task.seeds]
 
 
-def _execute(tasks, client):
-    """Rows of each task as it completes (in order when serial)."""
+def _execute(tasks, client, attempts=ATTEMPTS):
+    """Rows of each task as it completes (in order when serial); a task whose future fails
+    (KilledWorker, CommClosedError, a lost worker) is submitted again, up to ``attempts``."""
     if client is None:
         for task in tasks:
             yield run_task(task)
         return
     from dask.distributed import as_completed
     futures = client.map(run_task, tasks, pure=False)
-    task_of = dict(zip((f.key for f in futures), tasks))
+    task_of = {f.key: (task, 1) for f, task in zip(futures, tasks)}
+    pending = as_completed(futures, with_results=True, raise_errors=False)
     try:
-        for future, result in as_completed(futures, with_results=True, raise_errors=False):
-            yield (_failed(task_of[future.key], result) if future.status == "error"
-                   else result)
+        for future, result in pending:
+            task, tried = task_of.pop(future.key)
+            if future.status != "error":
+                yield result
+            elif tried < attempts:
+                retry = client.submit(run_task, task, pure=False)
+                task_of[retry.key] = (task, tried + 1)
+                pending.add(retry)
+            else:  # with raise_errors=False, result is a (type, exception, traceback) tuple
+                yield _failed(task, future.exception(), tried)
     finally:
-        client.cancel(futures)
+        client.cancel([*futures, *pending.futures])

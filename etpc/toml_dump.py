@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import tempfile
 from typing import Any
@@ -130,12 +129,5 @@ def write_toml(path: str | os.PathLike[str], table: dict[str, Any], header: str 
     renamed over it: a reader never sees half a file, and nothing is left on an error.
     """
     text = "".join(f"# {line}\n" for line in header.splitlines()) + dumps(table)
-    path = os.fspath(path)
-    fd, tmp = tempfile.mkstemp(prefix=".", suffix=".part", dir=os.path.dirname(path) or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    from .io.outputs import write_text
+    write_text(path, text)

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from etpc.io.outputs import AtomicFile
+
 from .model import TestbedError
 
 __all__ = ["gl_backend", "OffscreenRenderer", "StripChart", "VideoRecorder",
@@ -155,7 +157,12 @@ class OffscreenRenderer:
                                f"{camera!r} to render from")
         self.backend = gl_backend()
         self._gl = _context(self.backend, self.width, self.height)
-        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        try:
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except mujoco.FatalError as exc:
+            self._gl.free()
+            raise TestbedError(f"testbed.video_width, testbed.video_height: {self.width} x "
+                               f"{self.height} px cannot be rendered offscreen ({exc})") from None
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._scene = mujoco.MjvScene(model, maxgeom=300)
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
@@ -308,23 +315,19 @@ def frame_writer(path, width, height, fps=30.0, still=False):
     return writer
 
 
-def _temporary(path):
-    path = Path(path)
-    return path.with_name(f"{path.stem}.part{path.suffix}")
-
-
 class _Recorder:
     """Shared part of the closed-loop observers below (``on_sample``, ``on_close``)."""
 
     def __init__(self, plant, path, tb, label):
         self.plant = plant
         self.path = Path(path)
-        self.tmp = _temporary(path)
         self.label = label
         self.ghost = tb["ghost"]
         self.renderer = OffscreenRenderer(plant.model, tb["video_width"], tb["video_height"],
                                           tb.get("video_camera", "front"))
         self.inset = StripChart() if tb.get("video_inset", True) else None
+        self.part = AtomicFile(path, keep_suffix=True)  # ffmpeg picks the format from it
+        self.tmp = self.part.tmp
         self._mocap = int(plant.model.body("setpoint").mocapid[0]) if self.ghost else -1
         self._parent = plant.model.body("pitch_link").id
 
@@ -356,8 +359,13 @@ class VideoRecorder(_Recorder):
         super().__init__(plant, path, tb, label)
         self.Ts, self.fps = Ts, tb["video_fps"]
         self.frames = 0
-        self.writer = frame_writer(self.tmp, self.renderer.width, self.renderer.height,
-                                   self.fps)
+        try:
+            self.writer = frame_writer(self.tmp, self.renderer.width, self.renderer.height,
+                                       self.fps)
+        except BaseException:
+            self.part.discard()
+            self.renderer.close()
+            raise
 
     def on_sample(self, k, log):
         t = k * self.Ts
@@ -372,7 +380,7 @@ class VideoRecorder(_Recorder):
     def on_close(self, result):
         self.writer.close()
         self.renderer.close()
-        os.replace(self.tmp, self.path)
+        self.part.commit()
 
 
 class SnapshotRecorder(_Recorder):
@@ -396,6 +404,7 @@ class SnapshotRecorder(_Recorder):
                                       still=True)
                 writer.send(frame.tobytes())
                 writer.close()
-                os.replace(self.tmp, self.path)
+                self.part.commit()
         finally:
+            self.part.discard()
             self.renderer.close()

@@ -16,7 +16,6 @@ the unit of each column of a run's log, for CSV headers such as ``y_s_rad`` and 
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -257,14 +256,12 @@ def plot_traces(traces, path, title="", y_scale=1.0, y_unit="", u_unit="", dpi=D
     if title:
         ax_y.set_title(title, fontsize="medium")
     fig.align_ylabels()
-    tmp = path.with_name(f"{path.stem}.part{path.suffix}")
+    from .outputs import atomic_path
     try:
-        # tight: the legend right of the axes is never cut at the edge
-        fig.savefig(tmp, dpi=int(dpi), format=FIGURE_FORMATS[path.suffix.lower()],
-                    bbox_inches="tight", pad_inches=0.08)
-        os.replace(tmp, path)
+        with atomic_path(path, keep_suffix=True) as tmp:
+            # tight: the legend right of the axes is never cut at the edge
+            fig.savefig(tmp, dpi=int(dpi), format=FIGURE_FORMATS[path.suffix.lower()],
+                        bbox_inches="tight", pad_inches=0.08)
     finally:
         plt.close(fig)
-        if tmp.exists():
-            tmp.unlink()
     return path
