@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import re
-import tempfile
+import os
 from typing import Any
 
 import numpy as np
