@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import os
+import re
 from typing import Any
 
 import numpy as np
