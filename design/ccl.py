@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import block_diag
 
+from etpc import checks
 from etpc.model import Gains
 
 from .gains import steady_state_maps
@@ -33,8 +34,6 @@ from .interconnection import (
     DesignError,
     InterconnectedModel,
     channel_layout,
-    check_beta,
-    check_sigma,
     interconnected_model,
     ms_blocks,
     restrict,
@@ -64,7 +63,7 @@ class CCLSettings:
         if int(self.iterations) < 1:
             raise DesignError(f"design.ccl.iterations: expected >= 1, got {self.iterations}")
         for name in ("delta_sigma_u", "delta_sigma_y", "delta_beta"):
-            check_sigma(getattr(self, name), f"design.ccl.{name}")
+            checks.sigma(getattr(self, name), f"design.ccl.{name}", error=DesignError)
         if not -1 < self.delta_gamma <= 0:
             raise DesignError(f"design.ccl.delta_gamma: expected a number in (-1, 0], got "
                               f"{self.delta_gamma}")
@@ -271,7 +270,7 @@ def ccl(plant, gains, sc_bounds, ca_bounds, sigma_u, sigma_y, beta, settings=CCL
     CCLResult
     """
     settings = settings.checked()
-    beta = check_beta(beta)
+    beta = checks.number(beta, "design.beta", 0, 1, lo_open=True, error=DesignError)
     start_model = interconnected_model(plant, gains, sc_bounds, ca_bounds, sigma_u, sigma_y)
     structure = start_model.structure
     su, sy = start_model.sigma_u, start_model.sigma_y

@@ -11,12 +11,13 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 from scipy.signal import place_poles
 
+from etpc import checks
 from etpc.artstein import artstein
 from etpc.model import ModelError, as_matrix
 from etpc.steady_state import k_w_steady_state
 from etpc.steady_state import steady_state_maps as ss_maps
 
-from .interconnection import DesignError, check_bounds
+from .interconnection import DesignError
 
 __all__ = ["dlqr_gain", "placed_state_feedback", "placed_observer", "steady_state_k_w",
            "steady_state_maps"]
@@ -84,7 +85,8 @@ def placed_observer(plant, poles):
 
 def steady_state_k_w(plant, K, ca_bounds):
     """K_w of docs/theory.md §5 for state feedback K and CA bounds (h_1, h_2)."""
-    art = artstein(plant.A, plant.B, *check_bounds(ca_bounds, "network.ca.bounds"))
+    h1, h2 = checks.delay_bounds(ca_bounds, "network.ca.bounds", error=DesignError)
+    art = artstein(plant.A, plant.B, h1, h2)
     return k_w_steady_state(plant, art.k_z(as_matrix(K, "K", plant.m, plant.n)), art)
 
 

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from etpc import checks
 from etpc.artstein import artstein, inverse_powers
 from etpc.model import ModelError
 from etpc.steady_state import k_w_steady_state
@@ -45,8 +46,8 @@ from .hinf import fir_hinf_norm
 
 __all__ = ["DesignError", "CHANNELS", "ChannelLayout", "channel_layout", "PRINTED_VARIANTS",
            "Lemma2Structure", "lemma2_structure",
-           "InterconnectedModel", "interconnected_model", "ms_blocks", "check_bounds",
-           "check_sigma", "check_beta", "pi_taps", "active_channels", "restrict"]
+           "InterconnectedModel", "interconnected_model", "ms_blocks", "pi_taps", "active_channels",
+           "restrict"]
 
 CHANNELS = ("w_d", "eta", "rho", "nu")
 #: Printed forms of (24) docs/theory.md corrects; selectable to find which one gives the paper's γ.
@@ -55,39 +56,6 @@ PRINTED_VARIANTS = ("gamma1_sign", "rho_tau", "u_row_zero")
 
 class DesignError(ValueError):
     """Bad input to the design tools, with the name of the offending field."""
-
-
-def check_bounds(bounds, name):
-    """Return ``(h1, h2)`` as ints, or raise :class:`DesignError` naming ``name``."""
-    try:
-        h1, h2 = (int(h) for h in bounds)
-    except (TypeError, ValueError):
-        raise DesignError(f"{name}: expected two whole numbers [h1, h2], got {bounds!r}") from None
-    if any(int(h) != h for h in bounds) or not 0 <= h1 <= h2:
-        raise DesignError(f"{name}: need whole numbers 0 <= h1 <= h2, got {list(bounds)}")
-    return h1, h2
-
-
-def check_sigma(value, name):
-    """σ must be a finite number >= 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if not np.isfinite(v) or v < 0:
-        raise DesignError(f"{name}: expected a finite number >= 0, got {value!r}")
-    return v
-
-
-def check_beta(value):
-    """β must lie in (0, 1]."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if not 0 < v <= 1:
-        raise DesignError(f"design.beta: expected a number in (0, 1], got {value!r}")
-    return v
 
 
 def pi_taps(A, B, h1, h2):
@@ -151,8 +119,8 @@ def lemma2_structure(plant, sc_bounds, ca_bounds):
     >>> s.delays, round(s.mu, 4)
     ((2,), 0.1393)
     """
-    sc = check_bounds(sc_bounds, "network.sc.bounds")
-    ca = check_bounds(ca_bounds, "network.ca.bounds")
+    sc = checks.delay_bounds(sc_bounds, "network.sc.bounds", error=DesignError)
+    ca = checks.delay_bounds(ca_bounds, "network.ca.bounds", error=DesignError)
     art = artstein(plant.A, plant.B, *ca)
     Aa = plant.A_aug
     pw = np.empty((sc[1] + 1,) + Aa.shape)
@@ -393,8 +361,8 @@ def interconnected_model(plant, gains, sc_bounds, ca_bounds, sigma_u, sigma_y, v
     bad = sorted(set(variant) - set(PRINTED_VARIANTS))
     if bad:
         raise DesignError(f"variant: unknown {bad[0]!r}; accepts {', '.join(PRINTED_VARIANTS)}")
-    su = check_sigma(sigma_u, "trigger.sigma_u")
-    sy = check_sigma(sigma_y, "trigger.sigma_y")
+    su = checks.sigma(sigma_u, "trigger.sigma_u", error=DesignError)
+    sy = checks.sigma(sigma_y, "trigger.sigma_y", error=DesignError)
     if structure is None:
         structure = lemma2_structure(plant, sc_bounds, ca_bounds)
     try:

@@ -32,8 +32,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import block_diag, solve_discrete_lyapunov
 
+from etpc import checks
+
 from .hinf import hinf_norm
-from .interconnection import channel_layout, check_beta
+from .interconnection import DesignError, channel_layout
 from .lmi import SOLVERS, AffineLMIProblem, SymPacking, affine_coefficients, sym_sqrt
 
 __all__ = ["Theorem1Result", "Theorem1Problem", "theorem1", "theta_matrices",
@@ -295,7 +297,7 @@ class Theorem1Problem:
         -------
         Theorem1Result
         """
-        beta = check_beta(beta)
+        beta = checks.number(beta, "design.beta", 0, 1, lo_open=True, error=DesignError)
         if solver != "auto" and solver not in SOLVERS:
             raise ValueError(f"design.solver: expected auto or one of {', '.join(SOLVERS)}, "
                              f"got {solver!r}")
