@@ -1,4 +1,5 @@
-"""Scalar and batched closed-loop speed on Example 2 (issue: scale).
+"""Scalar and batched closed-loop speed on Example 2. Targets: batched >= 5 M samples/s on one
+core at batch 1000 (the scalar figure is bench_controller.py's).
 
 Controller-samples per second of the ``proposed`` controller on Example 2 (60 s = 6,000 samples
 per run): the scalar loop (:func:`etpc.runner.simulate_scenario`, one seed after the other) and
@@ -32,7 +33,7 @@ def measure(batch=1000, duration=60.0, scalar_seeds=3):
 
     def scalar():
         for seed in range(scalar_seeds):
-            simulate_scenario(with_seed(scn, seed), "proposed")
+            simulate_scenario(with_seed(scn, seed), "proposed", keep_log=False)
 
     wall_s, cpu_s = _timed(scalar)
     wall_b, cpu_b = _timed(lambda: simulate_batch(scn, "proposed", range(batch)))

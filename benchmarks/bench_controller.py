@@ -1,75 +1,80 @@
-"""Controller step cost and end-to-end speed of Example 2 (issue: etpc core).
+"""The scalar linear loop against the naive transcription, in the same run.
 
-Prints µs per controller step for the precomputed ``proposed`` controller and for the
-straightforward :class:`etpc.reference.ReferenceController`, and the end-to-end time and
-samples per second of a 600 s Example 2 run with each.
-Run: ``python benchmarks/bench_controller.py``.
+Baseline: :class:`etpc.reference.ReferenceController` (matrix powers formed every sample) in a
+plain Python loop over the public classes (LinearPlant, EventTrigger, Link, ReceiverBuffer).
+Measured: the compiled loop (:func:`etpc.runner.simulate_scenario`, summary only) on the same
+600 s Example 2 run (``proposed``), in process, and ``etpc simulate`` as a whole process
+(start-up, imports and the cached compiled code included). Targets: >= 1 M samples/s and
+>= 100x the naive transcription. The naive loop runs ``naive_duration`` s (its rate does not
+depend on the duration). Run: ``python benchmarks/bench_controller.py``.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 
-import numpy as np
-
+from etpc.network import ReceiverBuffer
 from etpc.reference import ReferenceController
-from etpc.runner import build_run, gains_from
+from etpc.runner import build_run, gains_from, simulate_scenario
 from etpc.scenario import load_scenario
-from etpc.simulate import LinearPlant, closed_loop
+from etpc.simulate import LinearPlant
 
 
-def _step_cost(controller, steps, rng):
-    """Mean µs of ``controller.step`` over a recorded-free synthetic input stream."""
-    ys = rng.normal(size=(steps, 1)) * 0.01
-    r = np.zeros(1)
-    u_bar = np.zeros(1)
-    start = time.perf_counter()
-    for k in range(steps):
-        T = max(k - 1 - (k % 17), 0)
-        controller.step(k, T, ys[T], r)
-        controller.record_applied(k, u_bar)
-    return (time.perf_counter() - start) / steps * 1e6
-
-
-def _loop_time(scn, make_controller=None):
+def naive_loop(scn):
+    """The loop of etpc.simulate written plainly around the reference controller."""
     parts = build_run(scn, "proposed")
-    ctrl = parts.controller
-    if make_controller is not None:
-        ctrl = make_controller(parts)
+    c = parts.controller
+    ref = ReferenceController(parts.plant, gains_from(scn), c.sc_bounds, c.ca_bounds,
+                              scn["trigger"]["sigma_u"], scn["trigger"]["omega_u"])
+    plant = LinearPlant(parts.plant, parts.x0)
+    sc_buf, ca_buf = ReceiverBuffer(), ReceiverBuffer()
+    w = parts.signals.omega + parts.signals.omega_u
+    for k in range(parts.signals.steps):
+        y, _ = plant.output()
+        held, fired = parts.sensor_trigger.update(y)
+        if fired:
+            parts.sc_link.send(k, held)
+        sc_buf.receive(parts.sc_link.deliver(k), k)
+        _, u, sent = ref.step(k, sc_buf.timestamp, sc_buf.payload, parts.signals.r[k])
+        if sent:
+            parts.ca_link.send(k, u)
+        ca_buf.receive(parts.ca_link.deliver(k), k)
+        applied = ca_buf.payload if ca_buf.timestamp is not None else u * 0
+        ref.record_applied(k, applied)
+        plant.advance(applied, w[k])
+
+
+def _timed(func):
     start = time.perf_counter()
-    result = closed_loop(LinearPlant(parts.plant, parts.x0), ctrl, parts.sensor_trigger,
-                         parts.sc_link, parts.ca_link, parts.signals, parts.divergence_bound,
-                         kind="proposed")
-    return time.perf_counter() - start, result
+    func()
+    return time.perf_counter() - start
 
 
-def measure(duration=600.0):
+def measure(duration=600.0, naive_duration=20.0, repeats=3):
     """Return the figures as a dict (name -> number)."""
-    scn = load_scenario("example2", [("controller.kind", "proposed"),
-                                     ("run.duration", str(duration))])
-    rng = np.random.default_rng(0)
-    parts = build_run(scn, "proposed")
-    fast_us = _step_cost(parts.controller, 20000, rng)
-
-    def naive(parts):
-        c = parts.controller
-        return ReferenceController(parts.plant, gains_from(scn), c.sc_bounds, c.ca_bounds,
-                                   scn["trigger"]["sigma_u"], scn["trigger"]["omega_u"])
-
-    naive_us = _step_cost(naive(build_run(scn, "proposed")), 2000, rng)
-    t_fast, res = _loop_time(scn)
-    t_naive, _ = _loop_time(scn, naive)
-    steps = res.summary["steps"]
-    return {
-        "controller_step_us_proposed": fast_us,
-        "controller_step_us_naive": naive_us,
-        "example2_600s_run_s": t_fast,
-        "example2_600s_run_naive_s": t_naive,
-        "example2_speedup_vs_naive": t_naive / t_fast,
-        "example2_samples_per_s": steps / t_fast,
-    }
+    over = [("controller.kind", "proposed"), ("run.duration", str(duration))]
+    scn = load_scenario("example2", over)
+    steps = int(round(duration / scn["plant"]["Ts"]))
+    simulate_scenario(load_scenario("example2", [("run.duration", "1")]), "proposed")  # warm
+    t_loop = min(_timed(lambda: simulate_scenario(scn, "proposed", keep_log=False))
+                 for _ in range(repeats))
+    cmd = [sys.executable, "-m", "etpc", "simulate", "example2",
+           *(f"--set={k}={v}" for k, v in over), "--json"]
+    t_process = min(_timed(lambda: subprocess.run(cmd, check=True, capture_output=True))
+                    for _ in range(repeats))
+    naive = load_scenario("example2", [("controller.kind", "proposed"),
+                                       ("run.duration", str(naive_duration))])
+    t_naive = _timed(lambda: naive_loop(naive)) * duration / naive_duration
+    return {"loop_samples_per_s": steps / t_loop,
+            "process_samples_per_s": steps / t_process,
+            "naive_samples_per_s": steps / t_naive,
+            "loop_speedup_over_naive": t_naive / t_loop,
+            "process_speedup_over_naive": t_naive / t_process,
+            "etpc_simulate_600s_process_s": t_process}
 
 
 if __name__ == "__main__":
     for key, value in measure().items():
-        print(f"{key:40s} {value:.6g}")
+        print(f"{key:40s} {value:,.6g}")

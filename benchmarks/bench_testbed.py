@@ -1,53 +1,69 @@
-"""Real-time factor of the MuJoCo test-bed (issue: testbed). Goal: >= 300x on one core.
+"""Real-time factor of the MuJoCo test-bed, against a bare ``mj_step`` loop in the same run.
 
-Times one 60 s ``experiment1`` variant (``proposed``, no recording) end to end, and splits it:
-the same loop on the linear plant (36) (the controller, links and Python loop of ``etpc``),
-and MuJoCo alone (``mj_step(..., nstep)`` per sample, no Python around it). Each figure is the
-best of ``repeats`` runs, because the machine is shared.
-Run: ``python benchmarks/bench_testbed.py``.
+Baseline: a bare Python loop calling ``mujoco.mj_step(model, data)`` once per 1 ms step over
+the original ``models/scene.xml`` (timestep forced to 1 ms) for the same simulated time.
+Measured: one ``experiment1`` run (``proposed``) through :func:`simulate_testbed` (default
+physics timestep, compiled loop), and a batch of seeds through ``simulate_testbed_batch`` on
+one thread (aggregate real-time factor per core). Targets: single >= 1000x real time and >= 2x
+the baseline; batched >= 2000x per core. Each figure is the best of ``repeats`` runs (the
+machine is shared).
+
+Run: ``python benchmarks/bench_testbed.py [--duration S]``.
 """
 
 from __future__ import annotations
 
-import timeit
+import argparse
+import time
 
-from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import load_scenario
-from etpc.simulate import LinearPlant
-from etpc.testbed.experiments import make_plant, run_experiment
+from etpc.testbed.batch import simulate_testbed_batch
+from etpc.testbed.experiments import simulate_testbed
+from etpc.testbed.model import MODELS_DIR
 
 
 def _best(func, repeats):
-    return min(timeit.repeat(func, repeat=repeats, number=1))
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return min(times)
 
 
-def measure(repeats=3):
-    """Return the figures as a dict (name -> number)."""
+def bare_mj_step(duration):
+    """Wall time of a bare Python ``mj_step`` loop over scene.xml at 1 ms for ``duration`` s."""
     import mujoco
-    scn = load_scenario("experiment1", [("controller.kind", "proposed")])
-    duration = scn["run"]["duration"]
-    t_testbed = _best(lambda: run_experiment(scn), repeats)
+    model = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "scene.xml"))
+    model.opt.timestep = 0.001
+    data = mujoco.MjData(model)
+    step = mujoco.mj_step
+    start = time.perf_counter()
+    for _ in range(int(round(duration / 0.001))):
+        step(model, data)
+    return time.perf_counter() - start
 
-    def linear():
-        parts = build_run(scn, "proposed")
-        simulate_scenario(scn, "proposed", plant_sim=LinearPlant(parts.plant, parts.x0))
 
-    t_linear = _best(linear, repeats)
-    plant = make_plant(scn)
-    steps = int(round(duration / scn["plant"]["Ts"]))
-
-    def mujoco_only():
-        for _ in range(steps):
-            mujoco.mj_step(plant.model, plant.data, plant.nstep)
-
-    t_mujoco = _best(mujoco_only, repeats)
-    return {"testbed_realtime_factor": duration / t_testbed,
-            "testbed_seconds_per_60s_run": t_testbed,
-            "linear_loop_realtime_factor": duration / t_linear,
-            "mujoco_only_realtime_factor": duration / t_mujoco,
-            "physics_steps_per_sample": plant.nstep}
+def measure(repeats=3, duration=60.0, batch=16):
+    """Return the figures as a dict (name -> number)."""
+    over = [("controller.kind", "proposed"), ("run.duration", str(duration))]
+    scn = load_scenario("experiment1", over)
+    simulate_testbed(load_scenario("experiment1", [("run.duration", "1")]), "proposed")  # warm
+    t_bare = _best(lambda: bare_mj_step(duration), repeats)
+    t_single = _best(lambda: simulate_testbed(scn, "proposed"), repeats)
+    seeds = [load_scenario("experiment1", over + [("run.seed", str(s))]) for s in range(batch)]
+    t_batch = _best(lambda: simulate_testbed_batch(seeds, "proposed", threads=1), repeats)
+    return {"bare_mj_step_1ms_realtime_factor": duration / t_bare,
+            "testbed_realtime_factor": duration / t_single,
+            "testbed_speedup_over_bare_mj_step": t_bare / t_single,
+            "testbed_batch_realtime_factor_per_core": batch * duration / t_batch,
+            "physics_timestep": scn["testbed"]["physics_timestep"]}
 
 
 if __name__ == "__main__":
-    for name, value in measure().items():
-        print(f"{name:32s} {value:10.1f}")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    for name, value in measure(args.repeats, args.duration).items():
+        print(f"{name:40s} {value:10.1f}")

@@ -2,8 +2,8 @@
 
 Each benchmark module is a script exposing ``measure() -> dict`` (name -> number). Missing
 modules are simply not there; one that fails (e.g. MuJoCo not installed) is reported with its
-error and the others still run. The JSON (``benchmarks/results.json`` unless ``--out``) holds
-the machine the figures were measured on.
+error and the others still run. The JSON (``out/bench/results.json`` unless ``--out``, an
+untracked path) holds the machine the figures were measured on.
 
 Run: ``python benchmarks/run_all.py [--only batch sweep ...] [--out PATH]``.
 """
@@ -87,13 +87,15 @@ def table(report):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", metavar="TOPIC", help="run these topics only")
-    parser.add_argument("--out", default=str(HERE / "results.json"), metavar="PATH")
+    parser.add_argument("--out", default=str(HERE.parent / "out" / "bench" / "results.json"),
+                        metavar="PATH")
     args = parser.parse_args(argv)
     unknown = set(args.only or ()) - set(discover())
     if unknown:
         parser.error(f"--only: no bench_{sorted(unknown)[0]}.py; have {', '.join(discover())}")
     report = run(args.only)
     print(table(report))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     tmp = f"{args.out}.part"
     with open(tmp, "w") as fh:
         json.dump(report, fh, indent=1)

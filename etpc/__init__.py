@@ -9,6 +9,7 @@ simulator of the closed loop over two impaired links.
 Importing ``etpc`` imports neither MuJoCo nor cvxpy.
 """
 
+from . import _jit  # noqa: F401  (numba's cache folder, chosen before numba is imported)
 from ._version import __version__
 from .artstein import Artstein, artstein
 from .controller import KINDS, ETPController, make_controller

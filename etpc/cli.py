@@ -169,7 +169,7 @@ def cmd_simulate(args):
     runs = {}
     for kind in scn["controller"]["kind"]:
         observers = observers_for(scn, kind, args) if observers_for else ()
-        result = simulate_scenario(scn, kind, observers)
+        result = simulate_scenario(scn, kind, observers, keep_log=bool(args.log))
         runs[kind] = result
     finish_runs(args, scn, runs)
 

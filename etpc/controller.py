@@ -19,54 +19,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernel_state as ks
+from ._jit import kernel as kn
 from .artstein import artstein
 from .event_trigger import EventTrigger
 from .gain_schedule import gain_schedule
 from .model import Gains
 from .steady_state import k_w_steady_state, setpoint_feedforward
 
-__all__ = ["ETPController", "History", "KINDS", "APPLIED_INPUTS", "make_controller"]
+__all__ = ["ETPController", "KINDS", "APPLIED_INPUTS", "make_controller"]
 
 KINDS = ("proposed", "nocomp", "delayfree")
 APPLIED_INPUTS = ("oracle", "acknowledged")
-
-
-class History:
-    """Ring buffer of the controller outputs u_j and applied inputs ū_j, side by side.
-
-    Row j holds [u_j, ū_j]. Every row is written twice, at ``j mod L`` and ``j mod L + L``, so
-    the rows of any L consecutive instants form one contiguous slice: the window the ESO needs
-    is a view, with no copy and no concatenation per sample.
-    """
-
-    def __init__(self, length, m):
-        self.length = max(int(length), 1)
-        self.m = m
-        self.buf = np.zeros((2 * self.length, 2 * m))
-
-    def write_u(self, j, u):
-        i = j % self.length
-        self.buf[i, :self.m] = u
-        self.buf[i + self.length, :self.m] = u
-
-    def write_applied(self, j, u_applied):
-        i = j % self.length
-        self.buf[i, self.m:] = u_applied
-        self.buf[i + self.length, self.m:] = u_applied
-
-    def window(self, end, size):
-        """Rows of instants end−size, ..., end−1 (oldest first) as one flat view."""
-        i = (end - size) % self.length
-        return self.buf[i:i + size].reshape(-1)
-
-    def acknowledged_window(self, end, size, delay):
-        """Like :meth:`window`, with ū_j estimated as u_{j−delay} (a copy)."""
-        i = (end - size) % self.length
-        j = (end - size - delay) % self.length
-        out = np.empty((size, 2 * self.m))
-        out[:, :self.m] = self.buf[i:i + size, :self.m]
-        out[:, self.m:] = self.buf[j:j + size, :self.m]
-        return out.reshape(-1)
 
 
 class ETPController:
@@ -134,17 +98,21 @@ class ETPController:
         self._M = np.stack([_interleave(a, b, plant.m) for a, b in
                             zip(*_window_matrices(self.schedule, self.B_tilde_aug, plant.m))])
         self.trigger = EventTrigger(plant.m, sigma_u, omega_u, "u")
+        # The ring of [u_j, ū_j] rows (etpc.kernel): W + 1 instants, and h_2^CA more when ū is
+        # rebuilt from acknowledgements, each row stored twice so any window is contiguous.
         extra = h2_ca if applied_inputs == "acknowledged" else 0
-        self._hist = History(self.window + 1 + extra, plant.m)
+        self._hist_len = self.window + 1 + extra
+        self.consts = ks.ctrl_consts(self)
         self.reset()
 
     def reset(self):
         """Forget every estimate, input and acknowledgement."""
-        self.z_hat = np.zeros(self.plant.n + self.plant.r)
-        self.trigger.reset()
-        self._hist.buf[:] = 0
-        self._ack_delay = self.ca_bounds[1]
-        self._ack_from = None
+        self.state = ks.ctrl_state(self, 1)
+
+    @property
+    def z_hat(self):
+        """The ESO estimate ẑ̄_k = [ẑ_k; χ̂_k] (a copy)."""
+        return self.state.z[0].copy()
 
     def step(self, k, timestamp, y_tilde, r, ack=None):
         """One sample: law (10), trigger (8)-(9), ESO update (14).
@@ -154,10 +122,11 @@ class ETPController:
         k : int
             Current sample.
         timestamp : int or None
-            Timestamp T of the newest sensor packet in the controller's buffer (None: none yet).
-        y_tilde : ndarray (p,)
-            Its payload ỹ_T.
-        r : ndarray (p_s,)
+            Timestamp T <= k of the newest sensor packet in the controller's buffer (None:
+            none yet).
+        y_tilde : array_like (p,), or a number when p = 1
+            Its payload ỹ_T (ignored when ``timestamp`` is None).
+        r : array_like (p_s,), or a number when p_s = 1
             Set-point for y_s.
         ack : int or None
             For ``acknowledged``: the timestamp of the control packet applied over [T−1, T).
@@ -168,42 +137,55 @@ class ETPController:
             Candidate ũ_k (10) and the value u_k kept by (8).
         sent : bool
             Whether (9) fired (a CA packet must be sent).
-        """
-        z = self.z_hat
-        u_tilde = self.K_aug @ z + self.N_r @ r
-        u, sent = self.trigger.update(u_tilde)
-        hist = self._hist
-        hist.write_u(k, u)
-        if timestamp is None:
-            self.z_hat = self.plant.A_aug @ z + self.B_tilde_aug @ u
-            return u_tilde, u, sent
-        d = k - timestamp
-        if d > self.sc_bounds[1]:
-            d = self.sc_bounds[1]
-        sched = self.schedule
-        size = self.window + 1
-        if self.applied_inputs == "oracle":
-            rows = hist.window(k + 1, size)
-        else:
-            rows = hist.acknowledged_window(k + 1, size, self._acknowledged(timestamp, ack))
-        self.z_hat = sched.Z[d] @ z + sched.AdL[d] @ y_tilde + self._M[d] @ rows
-        return u_tilde, u, sent
 
-    def _acknowledged(self, timestamp, ack):
-        """CA delay assumed after the newest acknowledged instant T − 1 (notes, section 7)."""
-        if timestamp != self._ack_from:
-            self._ack_from = timestamp
-            h2 = self.ca_bounds[1]
-            self._ack_delay = h2 if ack is None else min(timestamp - 1 - ack, h2)
-        return self._ack_delay
+        Raises
+        ------
+        ValueError
+            A timestamp later than k, or an argument of the wrong shape (the message names it).
+        """
+        p = self.plant
+        k = _whole(k, "k")
+        if timestamp is None:
+            T, y = -1, np.zeros(p.p)
+        else:
+            T = _whole(timestamp, "timestamp")
+            if T > k:
+                raise ValueError(f"timestamp: {T} is later than k = {k} (a delay d = k − T "
+                                 "must be >= 0)")
+            y = _vector(y_tilde, p.p, "y_tilde")
+        r = _vector(r, p.ps, "r")
+        ack = -1 if ack is None else _whole(ack, "ack")
+        st = self.state
+        sent = kn.controller_sample(self.consts, st, 0, k, T, y, ack, r)
+        return st.u_tilde[0].copy(), st.u_held[0].copy(), bool(sent)
 
     def record_applied(self, k, u_applied):
         """``oracle`` only: the input the actuator applied at k (handed over by the simulator)."""
-        self._hist.write_applied(k, u_applied)
+        kn.record_applied(self.consts, self.state, 0, _whole(k, "k"),
+                          _vector(u_applied, self.plant.m, "u_applied"))
 
     @property
     def needs_applied(self):
         return self.applied_inputs == "oracle"
+
+
+def _whole(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected a whole number, got {value!r}")
+    return int(value)
+
+
+def _vector(value, size, name):
+    """``value`` as a float vector of ``size`` entries (a number when size is 1)."""
+    try:
+        v = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {size} numbers, got {value!r}") from None
+    if v.ndim == 0 and size == 1:
+        v = v.reshape(1)
+    if v.shape != (size,):
+        raise ValueError(f"{name}: expected shape ({size},), got shape {v.shape}")
+    return v
 
 
 def _window_matrices(schedule, B_tilde_aug, m):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._jit import kernel as kn
 from .model import as_matrix
 
 __all__ = ["event_trigger", "EventTrigger"]
@@ -26,10 +27,8 @@ def event_trigger(value, last_sent, omega, sigma):
     >>> event_trigger(np.array([1.0]), np.array([0.9999]), np.eye(1), 0.001)
     False
     """
-    if sigma == 0:
-        return True
-    e = value - last_sent
-    return bool(e.dot(omega.dot(e)) > sigma * value.dot(omega.dot(value)))
+    value, last_sent = np.asarray(value, dtype=float), np.asarray(last_sent, dtype=float)
+    return bool(kn.fires(value, last_sent, np.asarray(omega, dtype=float), float(sigma), False))
 
 
 class EventTrigger:
@@ -66,7 +65,8 @@ class EventTrigger:
 
     def update(self, value):
         """Return (held value, fired) after offering ``value`` at this sample."""
-        if self._first or event_trigger(value, self.held, self.omega, self.sigma):
+        value = np.asarray(value, dtype=float).reshape(self.dim)
+        if kn.fires(value, self.held, self.omega, self.sigma, self._first):
             self._first = False
             # A copy: the held value travels in packets and must not change with the caller's.
             self.held = np.array(value, dtype=float)

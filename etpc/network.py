@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import kernel as kn
+
 __all__ = [
     "ConstantDelay",
     "UniformDelay",
@@ -33,6 +35,7 @@ __all__ = [
     "DELAY_MODELS",
     "LOSS_MODELS",
     "model_from_table",
+    "declared_bounds",
     "Packet",
     "Link",
     "ReceiverBuffer",
@@ -229,6 +232,39 @@ def model_from_table(table, models):
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
 
 
+def declared_bounds(delay, max_consecutive_losses, bounds=None):
+    """Declared delay bounds (h_1, h_2) of a link, rule (5) unless ``bounds`` overrides it.
+
+    Parameters
+    ----------
+    delay : ConstantDelay | UniformDelay | TraceDelay | dict
+        The delay model, or its scenario table (``{kind = ..., ...}``).
+    max_consecutive_losses : int
+        N of (5).
+    bounds : (int, int) or "auto" or None
+        Declared bounds; ``None``/``"auto"``: h_1 = smallest delay, h_2 = N + largest delay.
+
+    Returns
+    -------
+    tuple of int
+
+    Examples
+    --------
+    >>> declared_bounds({"kind": "uniform", "low": 1, "high": 17}, 2)
+    (1, 19)
+    """
+    if isinstance(delay, dict):
+        delay = model_from_table(delay, DELAY_MODELS)
+    N = _nonneg_int(max_consecutive_losses, "max_consecutive_losses")
+    if bounds is None or bounds == "auto":
+        lo, hi = delay.bounds
+        return int(lo), int(N + hi)
+    out = tuple(int(h) for h in bounds)
+    if len(out) != 2 or not 0 <= out[0] <= out[1]:
+        raise ValueError(f"bounds: declared bounds need 0 <= h1 <= h2, got {bounds}")
+    return out
+
+
 @dataclass
 class Packet:
     """One transmission: its timestamp (= send step), payload and fate."""
@@ -265,7 +301,8 @@ class ReceiverBuffer:
         """Take every packet arriving at step ``k``; older than the stored one is discarded."""
         for pkt in packets:
             self.received += 1
-            if self.timestamp is not None and pkt.timestamp <= self.timestamp:
+            held = -1 if self.timestamp is None else self.timestamp
+            if not kn.newer(pkt.timestamp, held):
                 pkt.discarded = True
                 self.disorder += 1
             else:
@@ -290,8 +327,9 @@ class Link:
         Loss model.
     max_consecutive_losses : int
         Hard cap N (5): after N consecutive lost packets the next one gets through.
-    horizon : int
-        Number of send instants to draw for (the run length in samples).
+    horizon : int, optional
+        Send instants drawn at a time (the run length is a good choice); more are drawn from
+        the same generator when a later instant is used.
     seed : int | numpy.random.SeedSequence
         Randomness for this link only.
     bounds : (int, int), optional
@@ -313,7 +351,7 @@ class Link:
     [1, 2, 3, 1]
     """
 
-    def __init__(self, delay, loss, max_consecutive_losses, horizon, seed=0, bounds=None,
+    def __init__(self, delay, loss, max_consecutive_losses, horizon=None, seed=0, bounds=None,
                  name="link"):
         self.name = name
         self.max_consecutive_losses = _nonneg_int(max_consecutive_losses,
@@ -321,17 +359,34 @@ class Link:
         if self.max_consecutive_losses == 0 and not isinstance(loss, NoLoss):
             raise ValueError(f"network.{name}.max_consecutive_losses: must be >= 1 when the "
                              "link loses packets (0 would forbid every loss)")
-        rng = np.random.default_rng(seed)
-        self.delays = delay.sample(rng, horizon)
-        self.loss_draws = loss.sample(rng, horizon)
-        lo, hi = delay.bounds
-        self.bounds = (lo, self.max_consecutive_losses + hi) if bounds is None else tuple(bounds)
-        if not 0 <= self.bounds[0] <= self.bounds[1]:
-            raise ValueError(f"network.{name}: declared bounds need 0 <= h1 <= h2, got {bounds}")
+        try:
+            self.bounds = declared_bounds(delay, self.max_consecutive_losses, bounds)
+        except ValueError as exc:
+            raise ValueError(f"network.{name}.{exc}") from None
+        self._models = (delay, loss)
+        self._rng = np.random.default_rng(seed)
+        self._block = 1024 if horizon is None else max(int(horizon), 1)
+        self.delays = np.zeros(0, dtype=np.int64)
+        self.loss_draws = np.zeros(0, dtype=bool)
+        self._extend(self._block)
         self.packets: list[Packet] = []
         self._send_steps: list[int] = []
         self._in_flight: dict[int, list[Packet]] = {}
         self._run_of_losses = 0
+
+    def _extend(self, count):
+        """Draw blocks of send instants until ``count`` are drawn (delays first, then losses,
+        per block: a link drawn for its run length sees one block)."""
+        delay, loss = self._models
+        while len(self.delays) < count:
+            self.delays = np.concatenate([self.delays, delay.sample(self._rng, self._block)])
+            self.loss_draws = np.concatenate([self.loss_draws,
+                                              loss.sample(self._rng, self._block)])
+
+    def draws(self, steps):
+        """(delays, loss draws) of the first ``steps`` send instants, drawn now if needed."""
+        self._extend(steps)
+        return self.delays[:steps], self.loss_draws[:steps]
 
     @property
     def transmissions(self):
@@ -348,7 +403,9 @@ class Link:
 
     def send(self, k, payload):
         """Send ``payload`` with timestamp ``k``; returns the :class:`Packet`."""
-        lost = bool(self.loss_draws[k]) and self._run_of_losses < self.max_consecutive_losses
+        self._extend(k + 1)
+        lost = bool(kn.loss_capped(bool(self.loss_draws[k]), self._run_of_losses,
+                                   self.max_consecutive_losses))
         self._run_of_losses = self._run_of_losses + 1 if lost else 0
         pkt = Packet(k, payload, None if lost else k + int(self.delays[k]))
         self.packets.append(pkt)
@@ -364,28 +421,19 @@ class Link:
     def bound_violated(self, k, timestamp):
         """True when no delay in the declared [h_1, h_2] explains the buffer's value at ``k``.
 
-        ``timestamp`` is the buffer's (None before the first packet); see
-        :meth:`bound_violations`.
-        """
-        stamp = -1 if timestamp is None else timestamp
-        return bool(self.bound_violations(np.array([k]), np.array([stamp]))[0])
-
-    def bound_violations(self, steps, timestamps):
-        """Vectorised rule of :meth:`bound_violated` for many instants at once.
-
-        The buffer holds the packet sent at T (``timestamps``, −1 before the first packet);
-        the sender held that value until its next send s, so every delay in [k − s + 1, k − T]
-        is consistent with it (notes, section 6). A violation is an instant where that
-        interval misses [h_1, h_2]: a delay below h_1, or a newer packet overdue past h_2.
+        ``timestamp`` is the buffer's (None before the first packet). The sender held that
+        value until its next send, so a violation is a delay below h_1 or a newer packet sent
+        by k − h_2 that has not arrived (rule (5), :func:`etpc.kernel.violates`).
         """
         h1, h2 = self.bounds
-        steps = np.asarray(steps)
-        timestamps = np.asarray(timestamps)
         sends = np.asarray(self._send_steps, dtype=np.int64)
-        too_fast = (timestamps >= 0) & (steps - timestamps < h1)
-        nxt = np.searchsorted(sends, timestamps, side="right")
-        has_next = nxt < len(sends)
-        nxt_step = np.where(has_next, sends[np.minimum(nxt, max(len(sends) - 1, 0))]
-                            if len(sends) else 0, np.iinfo(np.int64).max)
-        overdue = has_next & (nxt_step <= steps) & (steps - nxt_step + 1 > h2)
-        return too_fast | overdue
+        upto = np.searchsorted(sends, k - h2, side="right")
+        last = int(sends[upto - 1]) if upto else -1
+        return bool(kn.violates(int(k), -1 if timestamp is None else int(timestamp), h1, h2,
+                                last))
+
+    def bound_violations(self, steps, timestamps):
+        """:meth:`bound_violated` at many instants (``timestamps``: −1 before the first
+        packet), as a bool array."""
+        return np.array([self.bound_violated(int(k), None if t < 0 else int(t))
+                         for k, t in zip(steps, timestamps)], dtype=bool)

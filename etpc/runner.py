@@ -143,12 +143,17 @@ def build_run(scn, kind):
                     x0.reshape(plant.n).astype(float), scn["run"]["divergence_bound"])
 
 
-def simulate_scenario(scn, kind, observers=(), plant_sim=None):
-    """Run one controller kind of a scenario on the linear plant (or ``plant_sim``)."""
+def simulate_scenario(scn, kind, observers=(), plant_sim=None, keep_log=True):
+    """Run one controller kind of a scenario on the linear plant (or ``plant_sim``).
+
+    ``keep_log=False`` keeps only the summary (memory flat in the duration), unless an
+    observer needs the log.
+    """
     parts = build_run(scn, kind)
     plant_sim = LinearPlant(parts.plant, parts.x0) if plant_sim is None else plant_sim
     return closed_loop(plant_sim, parts.controller, parts.sensor_trigger, parts.sc_link,
-                       parts.ca_link, parts.signals, parts.divergence_bound, observers, kind)
+                       parts.ca_link, parts.signals, parts.divergence_bound, observers, kind,
+                       keep_log)
 
 
 def simulate_all(scn, observers_for=None):

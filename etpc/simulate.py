@@ -13,6 +13,12 @@ Order of events inside sample k (the same for the linear plant and the MuJoCo te
 6. the plant advances with ū_k and w_k = ω_k + ω_{u,k} held over the sample (ZOH).
 
 A run stops early when the plant state is no longer finite or leaves ``divergence_bound``.
+
+Events 2-5 are :func:`etpc.kernel.sample`, compiled, the same code for every run: the linear
+plant advances inside the compiled loop (:func:`etpc.kernel.run_linear`), a plant with a
+compiled ``run_samples`` (the MuJoCo test-bed) in its own, any other plant object through
+``output()``/``advance()`` from Python. Per-sample logs are kept only when asked for
+(``keep_log``); the summary comes from accumulators, so memory does not grow with the run.
 """
 
 from __future__ import annotations
@@ -21,19 +27,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .network import ReceiverBuffer
+from . import kernel_state as ks
+from ._jit import kernel as kn
+from .network import Packet
 
-__all__ = ["LinearPlant", "Signals", "SimResult", "closed_loop", "summarize", "LOG_COLUMNS"]
+__all__ = ["LinearPlant", "Signals", "SimResult", "LinkStats", "closed_loop", "run_batch",
+           "prepare_run", "result_of", "summary", "LOG_COLUMNS"]
 
 LOG_COLUMNS = ("k", "t", "r", "y_s", "y", "u_tilde", "u", "u_applied", "d_sc", "d_ca",
                "sc_sent", "ca_sent", "w", "violation_sc", "violation_ca")
+_CHUNK = 512  # samples run between two rounds of observer calls
+SETTLE_WINDOW = 3.0  # s: the steady-state error is the mean |y_s − r| over the last 3 s
 
 
 class LinearPlant:
     """The linear plant (1) as the loop sees it: ``output()`` then ``advance(u, w)``.
 
     Any object with this interface (``output``, ``advance``, ``state``, ``check``) can close
-    the loop, which is how the test-bed puts MuJoCo in its place.
+    the loop, which is how the test-bed puts MuJoCo in its place. In :func:`closed_loop` the
+    linear plant itself advances inside the compiled loop; these methods serve other callers.
     """
 
     def __init__(self, plant, x0):
@@ -54,9 +66,7 @@ class LinearPlant:
         square = self.state.dot(self.state)
         if square <= bound * bound:  # False for NaN as well: one comparison per sample
             return None
-        if not np.isfinite(square):
-            return "plant state is not finite"
-        return f"plant state left the divergence bound {bound:g}"
+        return ks.STOP_REASONS[1 if not np.isfinite(square) else 2].format(bound)
 
 
 @dataclass
@@ -82,9 +92,24 @@ class Signals:
         return len(self.r)
 
 
+@dataclass(frozen=True)
+class LinkStats:
+    """The tallies of one link over a run (what the summary reports)."""
+
+    name: str
+    bounds: tuple
+    transmissions: int
+    lost: int
+    disorder: int
+
+
 @dataclass
 class SimResult:
-    """Log, summary and links of one run."""
+    """Log, summary and links of one run.
+
+    ``log`` is empty unless it was kept; then ``sc_link``/``ca_link`` are the run's
+    :class:`~etpc.network.Link` s with their packets, else :class:`LinkStats`.
+    """
 
     kind: str
     log: dict
@@ -95,26 +120,164 @@ class SimResult:
     stop_reason: str | None = None
 
 
-def _allocate(steps, plant):
-    f = lambda dim: np.zeros((steps, dim))  # noqa: E731
+@dataclass
+class _Run:
+    """The kernel's tuples for B instances of one controller (see :func:`run_batch`)."""
+
+    c: tuple
+    cs: tuple
+    sen: tuple
+    ss: tuple
+    sc: tuple
+    ca: tuple
+    lg: tuple
+    acc: tuple
+
+    def args(self):
+        return (self.c, self.cs, self.sen, self.ss, self.sc, self.ca, self.lg, self.acc)
+
+
+def prepare_run(controller, sensor_trigger, sc_links, ca_links, steps, n_state, keep_log,
+                ctrl_state=None):
+    """The kernel's tuples for B = ``len(sc_links)`` instances of ``controller`` (a fresh state
+    unless ``ctrl_state`` is given), for plants with ``n_state`` states."""
+    plant = controller.plant
+    batch = len(sc_links)
+    tail = max(1, int(round(SETTLE_WINDOW / plant.Ts)))
+    return _Run(controller.consts,
+                ks.ctrl_state(controller, batch) if ctrl_state is None else ctrl_state,
+                ks.sensor_consts(sensor_trigger), ks.sensor_state(batch, plant.p),
+                ks.link_state(sc_links, steps, plant.p + 1, keep_log),
+                ks.link_state(ca_links, steps, plant.m, keep_log),
+                ks.log_arrays(batch, steps, plant, n_state, keep_log),
+                ks.accumulators(batch, tail))
+
+
+def summary(kind, run, b, Ts, controller, stop_reason):
+    """Summary fields of instance b of a run (the keys of ``etpc simulate --json``).
+
+    ``iae`` = Σ|y_s − r| T_s; ``steady_state_error`` = mean |y_s − r| over the last
+    ``SETTLE_WINDOW`` seconds; rates are transmissions per sample on each link.
+    """
+    f = ks.summary_fields(run.acc, run.sc, run.ca, b, Ts)
     return {
-        "k": np.arange(steps), "t": np.arange(steps) * plant.Ts,
-        "r": f(plant.ps), "y_s": f(plant.ps), "y": f(plant.p), "u_tilde": f(plant.m),
-        "u": f(plant.m), "u_applied": f(plant.m), "d_sc": np.full(steps, -1),
-        "d_ca": np.full(steps, -1), "sc_sent": np.zeros(steps, bool),
-        "ca_sent": np.zeros(steps, bool), "w": f(plant.q), "z_hat": f(plant.n + plant.r),
+        "controller": kind,
+        "steps": f["steps"],
+        "duration": f["duration"],
+        "sc_rate": f["sc_rate"],
+        "ca_rate": f["ca_rate"],
+        "sc_transmissions": f["sc_transmissions"],
+        "ca_transmissions": f["ca_transmissions"],
+        "iae": f["iae"],
+        "steady_state_error": f["steady_state_error"],
+        "max_abs_error": f["max_abs_error"],
+        "stable": stop_reason is None and f["finite"],
+        "stop_reason": stop_reason,
+        "k_w": np.asarray(controller.k_w).tolist(),
+        "k_w_auto": bool(controller.k_w_auto),
+        "delay_bound_violations": f["sc_violations"] + f["ca_violations"],
+        "sc_violations": f["sc_violations"],
+        "ca_violations": f["ca_violations"],
+        "sc_lost": f["sc_lost"],
+        "ca_lost": f["ca_lost"],
+        "sc_disorder": f["sc_disorder"],
+        "ca_disorder": f["ca_disorder"],
+        "sc_bounds": f["sc_bounds"],
+        "ca_bounds": f["ca_bounds"],
     }
 
 
+def result_of(kind, run, b, controller, signals_r, w, stop_reason, keep_log, sc_name, ca_name):
+    """The :class:`SimResult` of instance b of a run (links as :class:`LinkStats`)."""
+    Ts = controller.plant.Ts
+    k_done = int(run.acc.k_done[b])
+    log = ks.log_dict(run.lg, b, k_done, Ts, signals_r, w) if keep_log else {}
+    stats = [LinkStats(name, (lk.h1, lk.h2), *(int(v) for v in lk.counts[b, :3]))
+             for name, lk in ((sc_name, run.sc), (ca_name, run.ca))]
+    return SimResult(kind, log, summary(kind, run, b, Ts, controller, stop_reason), *stats,
+                     controller, stop_reason)
+
+
+def run_batch(controller, sensor_trigger, sc_links, ca_links, x0, r, w, divergence_bound,
+              kind=None, keep_log=False):
+    """B runs of one controller on the linear plant, in the compiled loop.
+
+    Parameters
+    ----------
+    controller : ETPController
+        Shared by every instance (its constants; each instance gets a fresh state).
+    sensor_trigger : EventTrigger
+    sc_links, ca_links : sequence of Link
+        One pair per instance (same bounds and loss cap), drawn from each instance's seed.
+    x0 : ndarray (B, n)
+    r : ndarray (N, p_s)
+        Set-point, common to all instances.
+    w : ndarray (B, N, q)
+        Disturbance ω_k + ω_{u,k} of each instance.
+    divergence_bound : float
+    kind : str, optional
+    keep_log : bool
+        Keep every column of :data:`LOG_COLUMNS` (plus ``x``, ``z_hat``).
+
+    Returns
+    -------
+    list of SimResult
+        Instance b's equals the single run of its links, bit for bit (the same compiled code).
+    """
+    plant = controller.plant
+    steps = len(r)
+    x = np.array(x0, dtype=float).reshape(len(sc_links), plant.n)
+    w = np.ascontiguousarray(w, dtype=float)
+    r = np.ascontiguousarray(r, dtype=float)
+    run = prepare_run(controller, sensor_trigger, sc_links, ca_links, steps, plant.n, keep_log)
+    kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
+                  float(divergence_bound), 0, steps)
+    return [result_of(kind or controller.kind, run, b, controller, r, w[b],
+                    _stop_reason(run, b, plant.Ts, divergence_bound), keep_log,
+                    sc_links[b].name, ca_links[b].name) for b in range(len(sc_links))]
+
+
+def _stop_reason(run, b, Ts, bound):
+    code = int(run.acc.stop[b])
+    if not code:
+        return None
+    return f"t = {int(run.acc.k_done[b]) * Ts:.2f} s: " + ks.STOP_REASONS[code].format(bound)
+
+
+class _PacketMirror:
+    """Packet objects on a :class:`~etpc.network.Link` from the kernel's per-send logs, so
+    observers (the MCAP recorder) read ``link.packets`` as the run goes."""
+
+    def __init__(self, link, lk, payload_log):
+        self.link, self.lk, self.payload_log = link, lk, payload_log
+        self.by_arrival = {}
+
+    def at(self, k):
+        lk = self.lk
+        if lk.sent[0, k]:
+            lost = bool(lk.lost[0, k])
+            pkt = Packet(k, self.payload_log[0, k].copy(), None if lost else
+                         k + int(lk.delays[0, k]))
+            self.link.packets.append(pkt)
+            self.link._send_steps.append(k)
+            if not lost:
+                self.by_arrival.setdefault(pkt.arrival, []).append(pkt)
+        for pkt in self.by_arrival.pop(k, ()):
+            pkt.discarded = bool(lk.discarded[0, pkt.timestamp])
+            pkt.delay_at_receiver = int(lk.dar[0, pkt.timestamp])
+
+
 def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals,
-                divergence_bound=1e3, observers=(), kind=None):
+                divergence_bound=1e3, observers=(), kind=None, keep_log=True):
     """Run the loop of this module's docstring and return a :class:`SimResult`.
 
     Parameters
     ----------
     plant_sim : LinearPlant or compatible
-        The plant (linear model or MuJoCo test-bed).
+        The plant (linear model, MuJoCo test-bed, or any object with ``output``, ``advance``,
+        ``state`` and ``check``).
     controller : ETPController
+        Its state advances with the run.
     sensor_trigger : EventTrigger
         Trigger (19) at the sensor.
     sc_link, ca_link : Link
@@ -122,28 +285,41 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     divergence_bound : float
         The run stops (``stable = False``) when |x| exceeds it.
     observers : sequence
-        Objects with ``on_sample(k, log)`` called after each sample and ``on_close(result)``
+        Objects with ``on_sample(k, log)`` called for each sample and ``on_close(result)``
         called once at the end, even when the run is interrupted (recording, progress).
         An observer may also have ``on_start(**parts)``, called once before the first sample
         with the keywords ``plant_sim``, ``controller``, ``sc_link``, ``ca_link`` and
         ``signals`` (a recorder reads the links' packets and the plant's telemetry from them);
-        observers only read these objects, they never change them.
+        observers only read these objects, they never change them. An observer with
+        ``needs_log = False`` (a progress bar) may be called after a chunk of samples ran.
     kind : str, optional
         Label of the run (default: the controller's kind).
+    keep_log : bool
+        Keep the per-sample log (``--log``, figures); it is also kept when an observer does
+        not declare ``needs_log = False``.
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> from etpc.runner import simulate_scenario
+    >>> res = simulate_scenario(load_scenario("example2", [("run.duration", "1")]), "proposed")
+    >>> res.summary["steps"], len(res.log["y_s"])
+    (100, 100)
     """
     plant = controller.plant
     steps = signals.steps
-    log = _allocate(steps, plant)
-    x_log = np.zeros((steps, np.size(plant_sim.state)))
-    log["x"] = x_log
-    r_all, w_all = signals.r, signals.omega + signals.omega_u
-    log["r"][:] = r_all
-    log["w"][:] = w_all
-    sc_buf, ca_buf = ReceiverBuffer(), ReceiverBuffer()
-    u_zero = np.zeros(plant.m)
-    needs_applied = controller.needs_applied
+    linear = type(plant_sim) is LinearPlant  # a subclass may override output or advance
+    n_state = plant.n if linear else np.size(plant_sim.state)
+    keep_log = keep_log or any(getattr(obs, "needs_log", True) for obs in observers)
+    r = np.ascontiguousarray(signals.r, dtype=float)
+    w = np.ascontiguousarray((signals.omega + signals.omega_u)[None], dtype=float)
+    run = prepare_run(controller, sensor_trigger, [sc_link], [ca_link], steps, n_state, keep_log,
+                   controller.state)
+    log = _live_log(run, r, w[0], plant.Ts) if keep_log else {}
+    mirrors = ([_PacketMirror(sc_link, run.sc, run.lg.y), _PacketMirror(ca_link, run.ca, run.lg.u)]
+               if keep_log else [])
+    watched = mirrors if observers else []
     stop_reason = None
-    k_done = 0
     result = None
     try:
         for obs in observers:
@@ -151,98 +327,72 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
             if on_start is not None:
                 on_start(plant_sim=plant_sim, controller=controller, sc_link=sc_link,
                          ca_link=ca_link, signals=signals)
-        for k in range(steps):
-            y, y_s = plant_sim.output()
-            x_log[k] = plant_sim.state
-            y_held, sc_fired = sensor_trigger.update(y)
-            if sc_fired:
-                sc_link.send(k, (y_held, ca_buf.timestamp))
-            sc_buf.receive(sc_link.deliver(k), k)
-            T = sc_buf.timestamp
-            log["z_hat"][k] = controller.z_hat
-            if T is None:
-                u_tilde, u, ca_fired = controller.step(k, None, None, r_all[k])
-            else:
-                y_tilde, ack = sc_buf.payload
-                u_tilde, u, ca_fired = controller.step(k, T, y_tilde, r_all[k], ack)
-            if ca_fired:
-                ca_link.send(k, u)
-            ca_buf.receive(ca_link.deliver(k), k)
-            u_applied = u_zero if ca_buf.timestamp is None else ca_buf.payload
-            if needs_applied:
-                controller.record_applied(k, u_applied)
-            log["y_s"][k] = y_s
-            log["y"][k] = y
-            log["u_tilde"][k] = u_tilde
-            log["u"][k] = u
-            log["u_applied"][k] = u_applied
-            log["sc_sent"][k] = sc_fired
-            log["ca_sent"][k] = ca_fired
-            log["d_sc"][k] = -1 if T is None else k - T
-            log["d_ca"][k] = -1 if ca_buf.timestamp is None else k - ca_buf.timestamp
-            k_done = k + 1
-            for obs in observers:
-                obs.on_sample(k, log)
-            plant_sim.advance(u_applied, w_all[k])
-            stop_reason = plant_sim.check(divergence_bound)
-            if stop_reason is not None:
-                stop_reason = f"t = {(k + 1) * plant.Ts:.2f} s: {stop_reason}"
-                break
+        if linear:
+            stop_reason = _run_linear(run, plant_sim, plant, w, r, divergence_bound, observers,
+                                      watched, log)
+        else:
+            stop_reason = _run_external(run, plant_sim, plant, w, r, divergence_bound,
+                                        observers, watched, log)
     finally:
-        trimmed = {key: val[:k_done] for key, val in log.items()}
-        _derive(trimmed, sc_link, ca_link)
-        result = SimResult(kind or controller.kind, trimmed, {}, sc_link, ca_link, controller,
-                           stop_reason)
-        result.summary = summarize(result, plant.Ts)
+        result = result_of(kind or controller.kind, run, 0, controller, r, w[0], stop_reason,
+                         keep_log, sc_link.name, ca_link.name)
+        if keep_log:  # the links' packets, as the Link API has them
+            if not observers:
+                _notify((), mirrors, log, 0, int(run.acc.k_done[0]))
+            result.sc_link, result.ca_link = sc_link, ca_link
         for obs in observers:
             obs.on_close(result)
     return result
 
 
-def _derive(log, sc_link, ca_link):
-    """Columns computed once after the loop: the delay-bound violations of each link."""
-    k = log["k"]
-    for name, link in (("sc", sc_link), ("ca", ca_link)):
-        d = log[f"d_{name}"]
-        log[f"violation_{name}"] = link.bound_violations(k, np.where(d >= 0, k - d, -1))
+def _live_log(run, r, w, Ts):
+    """The whole-run log arrays as a dict (observers read row k once sample k has run)."""
+    return ks.log_dict(run.lg, 0, len(r), Ts, r, w)
 
 
-def summarize(result, Ts, settle_window=3.0):
-    """Summary fields of one run (the keys of ``etpc simulate --json``).
+def _notify(observers, mirrors, log, k0, k1):
+    for k in range(k0, k1):
+        for mirror in mirrors:
+            mirror.at(k)
+        for obs in observers:
+            obs.on_sample(k, log)
 
-    ``iae`` = Σ|y_s − r| T_s; ``steady_state_error`` = mean |y_s − r| over the last
-    ``settle_window`` seconds; rates are transmissions per sample on each link. The links need
-    only ``bounds``, ``lost`` and ``disorder`` (a :class:`~etpc.network.Link` or the per-seed
-    tallies of :mod:`etpc.batch`).
-    """
-    log = result.log
-    steps = len(log["k"])
-    err = np.abs(log["y_s"] - log["r"]).sum(axis=1) if steps else np.zeros(0)
-    tail = max(1, int(round(settle_window / Ts)))
-    finite = bool(np.all(np.isfinite(err)))
-    ctrl = result.controller
-    return {
-        "controller": result.kind,
-        "steps": steps,
-        "duration": steps * Ts,
-        "sc_rate": float(log["sc_sent"].mean()) if steps else 0.0,
-        "ca_rate": float(log["ca_sent"].mean()) if steps else 0.0,
-        "sc_transmissions": int(log["sc_sent"].sum()),
-        "ca_transmissions": int(log["ca_sent"].sum()),
-        "iae": float(err.sum() * Ts),
-        "steady_state_error": float(err[-tail:].mean()) if steps else float("nan"),
-        "max_abs_error": float(err.max()) if steps else float("nan"),
-        "stable": result.stop_reason is None and finite,
-        "stop_reason": result.stop_reason,
-        "k_w": np.asarray(ctrl.k_w).tolist(),
-        "k_w_auto": bool(ctrl.k_w_auto),
-        "delay_bound_violations": int(log["violation_sc"].sum() + log["violation_ca"].sum()),
-        "sc_violations": int(log["violation_sc"].sum()),
-        "ca_violations": int(log["violation_ca"].sum()),
-        "sc_lost": int(result.sc_link.lost),
-        "ca_lost": int(result.ca_link.lost),
-        "sc_disorder": int(result.sc_link.disorder),
-        "ca_disorder": int(result.ca_link.disorder),
-        "sc_bounds": list(result.sc_link.bounds),
-        "ca_bounds": list(result.ca_link.bounds),
-    }
+
+def _run_linear(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
+    x = plant_sim.state.reshape(1, plant.n)
+    plant_sim.state = x[0]  # the compiled loop advances the plant object's own state
+    steps = len(r)
+    # Observers that read the log see each sample as it is done (an observer that raises
+    # then ends the run right there); a progress bar is fed chunk by chunk.
+    needs = any(getattr(obs, "needs_log", True) for obs in observers)
+    chunk = 1 if needs else (_CHUNK if observers else steps)
+    for k0 in range(0, steps, chunk):
+        k1 = min(steps, k0 + chunk)
+        kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
+                      float(bound), k0, k1)
+        done = int(run.acc.k_done[0])
+        _notify(observers, mirrors, log, k0, done)
+        if run.acc.stop[0]:
+            return _stop_reason(run, 0, plant.Ts, bound)
+    return None
+
+
+def _run_external(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
+    """Plants advanced outside the kernel: compiled ``run_samples`` when the plant has one
+    and nobody watches per sample, else ``output()``/``advance()`` sample by sample."""
+    steps = len(r)
+    fast = getattr(plant_sim, "run_samples", None)
+    if fast is not None and not observers:
+        return fast(run.args(), w, r, bound, 0, steps)
+    lg = run.lg
+    for k in range(steps):
+        y, y_s = plant_sim.output()
+        lg.x[0, k] = plant_sim.state
+        u_applied = kn.external_sample(*run.args(), 0, k, np.asarray(y, dtype=float),
+                                       np.asarray(y_s, dtype=float), r[k])
+        _notify(observers, mirrors, log, k, k + 1)
+        plant_sim.advance(u_applied.copy(), w[0, k])
+        why = plant_sim.check(bound)
+        if why is not None:
+            return f"t = {(k + 1) * plant.Ts:.2f} s: {why}"
+    return None

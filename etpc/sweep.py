@@ -7,9 +7,9 @@ for its seeds (one batched simulation per kind, :func:`etpc.batch.simulate_seeds
 MuJoCo test-bed run by run) and returns one row per (seed, kind). A task is a pure function of
 its scenario and seeds, and a batched run does not depend on the other seeds of its batch, so a
 row is the same whether it was computed serially, on local workers or on a cluster. The default
-engine, ``"scalar"``, runs ``etpc simulate``'s own loop seed by seed, so rows equal its figures
-exactly; ``"batch"`` (``--batched``) is ~40x faster, and agrees with it to rounding only: over
-long runs the loop amplifies rounding until triggers fire at other instants (docs/scale.md).
+engine, ``"scalar"``, runs ``etpc simulate`` seed by seed; ``"batch"`` (``--batched``) runs the
+seeds of a task in one call of the same compiled loop (:mod:`etpc.kernel`), so both engines'
+rows equal ``etpc simulate``'s figures bit for bit.
 
 Rows (:func:`row_columns`): the grid keys by their dotted names (the values as written on the
 command line), ``run.seed``, ``controller``, every summary field of ``etpc simulate`` and
@@ -37,7 +37,7 @@ import numpy as np
 
 __all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "SweepPlan", "Task",
            "run_task", "row_columns", "run_sweep", "summarize_rows", "summary_columns",
-           "summary_table", "SweepError", "testbed_simulator"]
+           "summary_table", "SweepError", "testbed_simulator", "testbed_batch_simulator"]
 
 #: The fields of ``etpc simulate --json`` for one kind (:func:`etpc.simulate.summarize`, then
 #: ``paper_k_w``, which the CLI adds when the scenario gives it); the rows' result columns.
@@ -47,8 +47,9 @@ SUMMARY_KEYS = ("steps", "duration", "sc_rate", "ca_rate", "sc_transmissions",
                 "ca_violations", "sc_lost", "ca_lost", "sc_disorder", "ca_disorder", "sc_bounds",
                 "ca_bounds", "paper_k_w")
 STAT_KEYS = ("sc_rate", "ca_rate", "iae")
-#: What runs the tasks: the batched linear simulator, the scalar one (``etpc simulate``'s, seed
-#: by seed: rows then equal its figures bit for bit), or the MuJoCo test-bed.
+#: What runs the tasks: the linear loop for a batch of seeds, the same seed by seed, or the
+#: MuJoCo test-bed (batched, :func:`etpc.testbed.batch.simulate_testbed_batch`). The linear
+#: engines give the same rows, bit for bit.
 ENGINES = ("batch", "scalar", "testbed")
 STATS = ("mean", "std", "min", "max", "p5", "p95")
 _FILES = ("runs.csv", "summary.csv", "sweep.json")
@@ -193,6 +194,18 @@ def testbed_simulator():
     return plugins.engine("testbed")
 
 
+def testbed_batch_simulator():
+    """``simulate(scenarios, kind) -> [SimResult]`` on batched MuJoCo Hovers (the
+    ``testbed_batch`` entry point of ``etpc.engines``), or None without the test-bed."""
+    from . import plugins
+    return plugins.engine("testbed_batch")
+
+
+def _summary_only(scn, kind):
+    from .runner import simulate_scenario
+    return simulate_scenario(scn, kind, keep_log=False)
+
+
 def _no_testbed(scn, kind):
     raise RuntimeError("the test-bed is not installed")
 
@@ -212,25 +225,29 @@ def _error(exc):
 def run_task(task):
     """Rows of one task: for each kind, for each seed (an error becomes that run's row).
 
-    With the ``batch`` engine a kind runs as one batch (:func:`etpc.batch.simulate_seeds`); if
-    the batch fails, its seeds run one by one so that only the failing runs carry the error.
+    With the ``batch`` engine a kind runs as one batch (:func:`etpc.batch.simulate_seeds`), with
+    ``testbed`` as one batch of Hovers (the ``testbed_batch`` engine,
+    :func:`etpc.testbed.batch.simulate_testbed_batch`); if the batch fails, its seeds run one
+    by one so that only the failing runs carry the error.
     """
     from .batch import simulate_seeds, with_seed
-    from .runner import simulate_scenario
     scn = task.scenario
     rows = []
     for kind in scn["controller"]["kind"]:
-        if task.engine == "testbed":
-            simulate = testbed_simulator() or _no_testbed
-        elif task.engine == "scalar":
-            simulate = simulate_scenario
+        if task.engine == "scalar":
+            simulate = _summary_only
         else:
+            batched = (testbed_batch_simulator() if task.engine == "testbed" else
+                       lambda scns, kind: simulate_seeds(scn, kind, task.seeds))
             try:
-                results = simulate_seeds(scn, kind, task.seeds)
+                if batched is None:
+                    raise RuntimeError("the test-bed is not installed")
+                results = batched([with_seed(scn, s) for s in task.seeds], kind)
                 rows += [_row(task, s, kind, r.summary) for s, r in zip(task.seeds, results)]
                 continue
             except Exception:  # rerun seed by seed to attribute the error
-                simulate = simulate_scenario
+                simulate = ((testbed_simulator() or _no_testbed) if task.engine == "testbed"
+                            else _summary_only)
         for seed in task.seeds:
             try:
                 rows.append(_row(task, seed, kind, simulate(with_seed(scn, seed), kind).summary))

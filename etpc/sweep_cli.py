@@ -39,9 +39,8 @@ def register(subparsers):
     engine.add_argument("--testbed", action="store_const", dest="engine", const="testbed",
                         default="scalar", help="run on the MuJoCo test-bed")
     engine.add_argument("--batched", action="store_const", dest="engine", const="batch",
-                        help="advance each task's seeds together with the vectorised simulator "
-                        "(etpc.batch, ~40x faster; agrees with etpc simulate to rounding, "
-                        "which event triggers can amplify on long runs)")
+                        help="run each task's seeds in one call of the compiled loop "
+                        "(etpc.batch; rows equal etpc simulate's bit for bit)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in DIR, running only what is not finished")
     p.add_argument("--batch-size", type=int, default=100, metavar="N",

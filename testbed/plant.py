@@ -17,10 +17,15 @@ would run the same controller code on the real hardware.
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import glob
 import math
+import os
 
 import numpy as np
 
+from . import loop
 from .model import TestbedError, compile_model, steps_per_sample
 
 __all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant",
@@ -49,9 +54,7 @@ def motor_voltage(v, dead_zone, saturation):
     >>> [motor_voltage(v, 0.5, 10.0) for v in (0.3, -12.0, 2.0)]
     [0.0, -10.0, 2.0]
     """
-    if -dead_zone < v < dead_zone:
-        return 0.0
-    return saturation if v > saturation else (-saturation if v < -saturation else v)
+    return float(loop.motor(float(v), float(dead_zone), float(saturation)))
 
 
 def encoder_count(angle, counts):
@@ -73,7 +76,7 @@ def quantize(angle, counts):
     >>> round(quantize(0.001, 8192), 6)
     0.000767
     """
-    return encoder_count(angle, counts) * (2.0 * math.pi / counts)
+    return float(loop.quantize(float(angle), float(counts)))
 
 
 class Mixer:
@@ -93,10 +96,7 @@ class Mixer:
         self.bias = float(bias)
 
     def voltages(self, u, pitch, yaw):
-        b, half_roll, half_pitch, quarter_yaw = self.bias, 0.5 * self.scale * u, 0.5 * pitch, \
-            0.25 * yaw
-        return (b + half_pitch - quarter_yaw, b - half_pitch - quarter_yaw,
-                b - half_roll + quarter_yaw, b + half_roll + quarter_yaw)
+        return loop.mix(self.scale, self.bias, float(u), float(pitch), float(yaw))
 
 
 def axis_gains(model):
@@ -208,10 +208,31 @@ class HoverPlant:
         self._bad = {name: self.data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{name}"))]
                      for name in ("QPOS", "QVEL", "QACC")}
         mujoco.mj_forward(self.model, self.data)
-        self._last_enc = {axis: quantize(self.data.qpos[adr], self.counts)
-                          for axis, (adr, _, _) in self._hold.items()}
-        self._applied = [motor_voltage(v, self.dead_zone, self.saturation)
-                         for v in self.mixer.voltages(0.0, 0.0, 0.0)]
+        hold = {axis: self._hold.get(axis, (-1, 0.0, 0.0)) for axis in ("pitch", "yaw")}
+        self.hover = loop.Hover(float(self.counts), float(self.mixer.scale),
+                                float(self.mixer.bias), float(self.dead_zone),
+                                float(self.saturation), self.Ts, float(self.roll_range),
+                                self._roll_q, self._roll_v, int(hold["pitch"][0]),
+                                float(hold["pitch"][1]), float(hold["pitch"][2]),
+                                int(hold["yaw"][0]), float(hold["yaw"][1]),
+                                float(hold["yaw"][2]), int(self.nstep))
+        self.hover_state = self.new_state(1)
+        self.bind(self.hover_state, 0)
+        self._y, self._y_s = np.zeros(1), np.zeros(1)
+
+    def new_state(self, batch):
+        """A :class:`testbed.loop.HoverState` for ``batch`` instances (filled by :meth:`bind`)."""
+        return loop.HoverState(np.zeros((batch, 2)), np.zeros((batch, 4)))
+
+    def bind(self, hover_state, b):
+        """Make row b of ``hover_state`` this plant's: encoders as they read now, and the
+        voltages of a zero command."""
+        qpos = self.data.qpos
+        for i, axis in enumerate(("pitch", "yaw")):
+            if axis in self._hold:
+                hover_state.last_enc[b, i] = quantize(qpos[self._hold[axis][0]], self.counts)
+        hover_state.applied[b] = [motor_voltage(v, self.dead_zone, self.saturation)
+                                  for v in self.mixer.voltages(0.0, 0.0, 0.0)]
 
     @property
     def state(self):
@@ -220,23 +241,32 @@ class HoverPlant:
 
     def output(self):
         """(y_k, y_s,k): roll as the encoder reports it, and the true roll (rad)."""
-        roll = self.data.qpos[self._roll_q]
-        return np.array([quantize(roll, self.counts)]), np.array([roll])
+        loop.hover_output(self.hover, self.data.qpos, self._y, self._y_s)
+        return self._y.copy(), self._y_s.copy()
 
     def advance(self, u_applied, w):
         """Hold the voltages of command ``u_applied + w`` (V) over one sample."""
-        cmd = {}
-        qpos, last = self.data.qpos, self._last_enc
-        for axis, (adr, kp, kd) in self._hold.items():
-            angle = quantize(qpos[adr], self.counts)
-            cmd[axis] = -kp * angle - kd * (angle - last[axis]) / self.Ts
-            last[axis] = angle
-        volts = self.mixer.voltages(float(u_applied[0]) + float(w[0]), cmd.get("pitch", 0.0),
-                                    cmd.get("yaw", 0.0))
-        dz, sat = self.dead_zone, self.saturation
-        self._applied = [motor_voltage(v, dz, sat) for v in volts]
-        self.data.ctrl[:] = self._applied
+        u = float(np.ravel(u_applied)[0]) + float(np.ravel(w)[0])
+        loop.hover_command(self.hover, self.hover_state, 0, self.data.qpos, u, self.data.ctrl)
         self._mj_step(self.model, self.data, self.nstep)
+
+    def addresses(self):
+        """What :func:`testbed.loop.run_hover` needs of this plant's MuJoCo objects."""
+        d = self.data
+        return (_mj_step_address(), self.model._address, d._address, d.qpos.ctypes.data,
+                d.qpos.size, d.qvel.ctypes.data, d.qvel.size, d.ctrl.ctypes.data, d.ctrl.size)
+
+    def run_samples(self, kernel_args, w, r, bound, k0, k1, b=0, hover_state=None):
+        """Samples k0..k1−1 in the compiled loop (row b of the kernel's tuples); returns the
+        stop reason, or None."""
+        hs = self.hover_state if hover_state is None else hover_state
+        loop.run_hover(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound),
+                       k0, k1)
+        acc = kernel_args[-1]
+        if not acc.stop[b]:
+            return None
+        why = self.check(bound) or "the physics state is not finite"
+        return f"t = {int(acc.k_done[b]) * self.Ts:.2f} s: {why}"
 
     def check(self, bound):
         """None while the physics is finite and roll inside its range; else the reason."""
@@ -272,6 +302,18 @@ class HoverPlant:
             joint).
         """
         qpos = self.data.qpos
-        return {"motors": list(self._applied),
+        return {"motors": [float(v) for v in self.hover_state.applied[0]],
                 "joints": [float(qpos[self._qadr[j]]) if j in self._qadr else 0.0
                            for j in JOINTS]}
+
+
+@functools.cache
+def _mj_step_address():
+    """Address of ``mj_step`` in the MuJoCo library the bindings loaded."""
+    import mujoco
+    names = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
+    folder = os.path.dirname(mujoco.__file__)
+    paths = [p for name in names for p in glob.glob(os.path.join(folder, name))]
+    if not paths:
+        raise TestbedError(f"testbed: the MuJoCo library was not found in {folder}")
+    return ctypes.cast(ctypes.CDLL(paths[0]).mj_step, ctypes.c_void_p).value

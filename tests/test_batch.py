@@ -1,10 +1,11 @@
-"""The batched simulator against the scalar one, seed by seed (etpc.batch)."""
+"""Batches of seeds against single runs: the same compiled code, so equal bit for bit."""
 
 import numpy as np
 import pytest
 
-from etpc.batch import batch_unsupported, simulate_batch, simulate_seeds, with_seed
-from etpc.runner import simulate_scenario
+from etpc.batch import simulate_batch, with_seed
+from etpc.network import ReceiverBuffer
+from etpc.runner import links_from, simulate_scenario
 from etpc.scenario import load_scenario
 
 LOSSY = [("network.sc.loss", "{kind = 'bernoulli', p = 0.3}"),
@@ -52,19 +53,6 @@ CASES = [
 ]
 
 
-def _same_summary(a, b):
-    assert a.keys() == b.keys()
-    for key, va in a.items():
-        if isinstance(va, float):
-            assert vb_close(va, b[key]), (key, va, b[key])
-        else:
-            assert va == b[key], (key, va, b[key])
-
-
-def vb_close(a, b):
-    return (np.isnan(a) and np.isnan(b)) or abs(a - b) <= 1e-9 * max(abs(a), 1e-12)
-
-
 @pytest.mark.parametrize("name, kind, seeds, overrides", CASES,
                          ids=[f"{c[0]}-{c[1]}-{i}" for i, c in enumerate(CASES)])
 def test_batch_equals_scalar_per_seed(name, kind, seeds, overrides):
@@ -72,17 +60,32 @@ def test_batch_equals_scalar_per_seed(name, kind, seeds, overrides):
     batched = simulate_batch(scn, kind, seeds, full_log=True)
     for seed, b in zip(seeds, batched):
         s = simulate_scenario(with_seed(scn, seed), kind)
-        _same_summary(s.summary, b.summary)
+        assert s.summary == b.summary
         assert s.stop_reason == b.stop_reason
+        assert s.log.keys() == b.log.keys()
         for key, val in s.log.items():
-            val, other = np.asarray(val), np.asarray(b.log[key])
-            assert val.shape == other.shape, key
-            if val.dtype.kind == "f":
-                # Rounding differs (sums in another order); the loop amplifies it slowly.
-                scale = max(1.0, float(np.max(np.abs(val), initial=0)))
-                np.testing.assert_allclose(other, val, rtol=0, atol=1e-10 * scale, err_msg=key)
-            else:
-                np.testing.assert_array_equal(other, val, err_msg=key)
+            np.testing.assert_array_equal(b.log[key], val, err_msg=key)
+
+
+def test_kernel_links_match_the_link_objects():
+    """The compiled links (slots of packets in flight, newest-wins buffer, rule (5)) against
+    Link.send / ReceiverBuffer.receive / Link.bound_violated replayed on the run's sends."""
+    scn = load_scenario("example1-varying", LOSSY)
+    for seed in (0, 1, 4):
+        run = simulate_scenario(with_seed(scn, seed), "proposed")
+        link = links_from(with_seed(scn, seed))[0]  # fresh: the same draws as the run's
+        buf = ReceiverBuffer()
+        d, bad = [], []
+        for k in range(run.summary["steps"]):
+            if run.log["sc_sent"][k]:
+                link.send(k, k)
+            buf.receive(link.deliver(k), k)
+            d.append(-1 if buf.timestamp is None else k - buf.timestamp)
+            bad.append(link.bound_violated(k, buf.timestamp))
+        np.testing.assert_array_equal(run.log["d_sc"], d)
+        np.testing.assert_array_equal(run.log["violation_sc"], bad)
+        assert run.summary["sc_disorder"] == link.disorder
+        assert run.summary["sc_lost"] == link.lost
 
 
 def test_cases_exercise_the_events():
@@ -107,12 +110,9 @@ def test_seed_does_not_depend_on_its_batch():
         np.testing.assert_array_equal(alone.log[key], among.log[key])
 
 
-def test_acknowledged_falls_back_to_the_scalar_loop():
+def test_acknowledged_batches_too():
     scn = load_scenario("example1-varying", [("controller.applied_inputs", "acknowledged"),
                                              ("run.duration", "5")])
-    assert batch_unsupported(scn)
-    with pytest.raises(ValueError, match="acknowledged"):
-        simulate_batch(scn, "proposed", [0])
-    runs = simulate_seeds(scn, "proposed", [0, 1])
+    runs = simulate_batch(scn, "proposed", [0, 1])
     for seed, run in zip([0, 1], runs):
         assert run.summary == simulate_scenario(with_seed(scn, seed), "proposed").summary

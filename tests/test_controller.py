@@ -17,6 +17,38 @@ def _run(parts, controller=None):
                        parts.divergence_bound, kind=parts.kind)
 
 
+def _replay(ctrl, log):
+    """Step ``ctrl`` through the inputs a run's controller saw: the buffer's timestamp and
+    payload (the sensor value measured at T), the set-point and the applied input."""
+    z, sent = [], []
+    for k in range(len(log["k"])):
+        d = int(log["d_sc"][k])
+        T = None if d < 0 else k - d
+        z.append(ctrl.z_hat.copy())
+        sent.append(ctrl.step(k, T, None if T is None else log["y"][T], log["r"][k])[2])
+        ctrl.record_applied(k, log["u_applied"][k])
+    return np.array(z), np.array(sent)
+
+
+def _one_step(ref, log):
+    """At every k, put the reference in the run's state (ẑ_k, past u and ū, last sent u) and
+    step it once: the worst |ẑ_{k+1} − run's| and its trigger decisions. One step at a time,
+    because the controller alone (without the plant) amplifies rounding differences."""
+    worst, sent = 0.0, []
+    steps = len(log["k"])
+    for k in range(steps - 1):
+        d = int(log["d_sc"][k])
+        T = None if d < 0 else k - d
+        ref.z_hat = log["z_hat"][k].copy()
+        if k:
+            ref.u[k - 1] = log["u"][k - 1]
+        ref.u_sent = log["u"][k - 1].copy() if k else None
+        sent.append(ref.step(k, T, None if T is None else log["y"][T], log["r"][k])[2])
+        ref.record_applied(k, log["u_applied"][k])
+        worst = max(worst, float(np.max(np.abs(ref.z_hat - log["z_hat"][k + 1]))))
+    return worst, np.array(sent)
+
+
 @pytest.mark.parametrize("name, overrides", [
     ("example1", []),
     ("example1-varying", []),
@@ -32,9 +64,13 @@ def test_precomputed_schedule_equals_literal_transcription(name, overrides):
         c = parts.controller
         ref = ReferenceController(parts.plant, gains_from(scn), c.sc_bounds, c.ca_bounds,
                                   scn["trigger"]["sigma_u"], scn["trigger"]["omega_u"], kind)
-        slow = _run(parts, ref)
-        assert np.max(np.abs(fast.log["z_hat"] - slow.log["z_hat"])) < 1e-9
-        assert np.array_equal(fast.log["ca_sent"], slow.log["ca_sent"])
+        worst, sent_ref = _one_step(ref, fast.log)
+        z_api, sent_api = _replay(build_run(scn, kind).controller, fast.log)
+        assert worst < 1e-9
+        assert np.array_equal(fast.log["ca_sent"][:-1], sent_ref)
+        # ETPController.step is the loop's own code: the same run, bit for bit
+        assert np.array_equal(fast.log["z_hat"], z_api)
+        assert np.array_equal(fast.log["ca_sent"], sent_api)
 
 
 @pytest.mark.parametrize("name", ["example1-varying", "example2"])
@@ -84,6 +120,22 @@ def test_oracle_and_acknowledged_agree_at_constant_ca_delay():
     scn["controller"]["applied_inputs"] = "acknowledged"
     varying = _run(build_run(scn, "proposed"))
     assert not np.allclose(runs["oracle"].log["u"], varying.log["u"])  # the test can fail
+
+
+def test_step_arguments_are_checked():
+    p = Plant(A=[[1, 0.01], [0, 1]], B=[0, 0.001], F=[0, 0.001], C=[[1, 0]], Cs=[[1, 0]],
+              Ts=0.01)
+    c = ETPController(p, Gains([[-50, -45]], [0.57, 3.62, 60]), (1, 5), (1, 5), 0.01, 1.0)
+    scalar = c.step(0, 0, 0.1, 0.2)
+    c.reset()
+    vector = c.step(0, 0, np.array([0.1]), np.array([0.2]))
+    assert all(np.array_equal(a, b) for a, b in zip(scalar, vector))
+    with pytest.raises(ValueError, match="timestamp: 3 is later than k = 2"):
+        c.step(2, 3, 0.1, 0.2)
+    with pytest.raises(ValueError, match=r"y_tilde: expected shape \(1,\)"):
+        c.step(2, 1, [0.1, 0.2], 0.2)
+    with pytest.raises(ValueError, match="r: expected shape"):
+        c.step(2, 1, 0.1, [[0.2, 0.1]])
 
 
 def test_bad_kind_and_mode():

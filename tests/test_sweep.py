@@ -13,8 +13,9 @@ SHORT = ["--set", "run.duration=3"]
 GRID = ["--grid", "trigger.sigma_u=0.001,0.01,0.1"]
 
 
-def _sweep(capsys, out, *extra):
-    code = main(["sweep", "example2", *SHORT, *GRID, "--seeds", "4", "--out", str(out), *extra])
+def _sweep(capsys, out, *extra, duration=SHORT):
+    code = main(["sweep", "example2", *duration, *GRID, "--seeds", "4", "--out", str(out),
+                 *extra])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     return captured.out
@@ -25,7 +26,7 @@ def _rows(path):
         return list(csv.DictReader(fh))
 
 
-def _figure_equal(cell, value, exact):
+def _figure_equal(cell, value):
     if isinstance(value, str):
         return cell == value
     if isinstance(value, bool):
@@ -33,9 +34,7 @@ def _figure_equal(cell, value, exact):
     if value is None:
         return cell == ""
     if isinstance(value, float):
-        # Batched and scalar runs sum products in another order (etpc.batch): ~1e-15 each.
-        tol = 0.0 if exact else 1e-9 * max(abs(value), 1e-12)
-        return abs(float(cell) - value) <= tol
+        return float(cell) == value  # repr round-trips: exact
     if isinstance(value, int):
         return int(cell) == value
     return json.loads(cell) == value
@@ -43,14 +42,16 @@ def _figure_equal(cell, value, exact):
 
 @pytest.mark.parametrize("engine", ["batch", "scalar"])
 def test_rows_equal_single_simulate_runs(tmp_path, capsys, engine):
+    """Every figure of every row, exactly; the batched sweep over the full 60 s runs."""
+    duration = [] if engine == "batch" else SHORT
     table = _sweep(capsys, tmp_path / "s", "--workers", "0",
-                   *(["--batched"] if engine == "batch" else []))
+                   *(["--batched"] if engine == "batch" else []), duration=duration)
     assert "sc_rate %" in table and "proposed" in table
     rows = _rows(tmp_path / "s" / "runs.csv")
     assert len(rows) == 3 * 4 * 3          # sigma values x seeds x controller kinds
     for sigma in ("0.001", "0.01", "0.1"):
         for seed in range(4):
-            assert main(["simulate", "example2", *SHORT, "--set", f"run.seed={seed}",
+            assert main(["simulate", "example2", *duration, "--set", f"run.seed={seed}",
                          "--set", f"trigger.sigma_u={sigma}", "--json"]) == 0
             runs = json.loads(capsys.readouterr().out)["runs"]
             for kind, summary in runs.items():
@@ -59,7 +60,7 @@ def test_rows_equal_single_simulate_runs(tmp_path, capsys, engine):
                 assert row["error"] == ""
                 assert set(summary) <= set(row)
                 for key, value in summary.items():
-                    assert _figure_equal(row[key], value, engine == "scalar"), (
+                    assert _figure_equal(row[key], value), (
                         sigma, seed, kind, key)
     summary = _rows(tmp_path / "s" / "summary.csv")
     assert len(summary) == 9 and all(r["runs"] == "4" for r in summary)
@@ -148,15 +149,15 @@ def test_failing_runs_become_rows(tmp_path):
     assert [s["errors"] for s in summary] == [0, 2]
 
 
-def test_testbed_runs_through_simulate_testbed(tmp_path, monkeypatch):
+def test_testbed_runs_through_simulate_testbed_batch(tmp_path, monkeypatch):
     from etpc.runner import simulate_scenario
     calls = []
 
-    def fake(scn, kind):
-        calls.append((scn["run"]["seed"], kind))
-        return simulate_scenario(scn, kind)
+    def fake(scns, kind):
+        calls.extend((scn["run"]["seed"], kind) for scn in scns)
+        return [simulate_scenario(scn, kind) for scn in scns]
 
-    monkeypatch.setattr(sweep, "testbed_simulator", lambda: fake)
+    monkeypatch.setattr(sweep, "testbed_batch_simulator", lambda: fake)
     run_sweep(_plan(engine="testbed", seeds=(0, 1)), tmp_path / "tb")
     run_sweep(_plan(seeds=(0, 1)), tmp_path / "lin")
     assert sorted(calls) == [(0, "proposed"), (0, "proposed"), (1, "proposed"), (1, "proposed")]
@@ -195,7 +196,7 @@ def test_testbed_rows_equal_the_testbeds_own_runs(tmp_path):
     assert set(rows) == set(own)
     for kind, result in own.items():
         for key, value in result.summary.items():
-            assert _figure_equal(rows[kind][key], value, exact=True), (kind, key)
+            assert _figure_equal(rows[kind][key], value), (kind, key)
 
 
 def test_testbed_missing_is_exit_2(tmp_path, capsys, monkeypatch):

@@ -120,3 +120,43 @@ def test_testbed_keys_are_checked():
         _tb(("testbed.pitch_mode", "free"))
     with pytest.raises(ScenarioError, match="unknown key 'testbed.mass'"):
         _tb(("testbed.mass", "3"))
+
+
+def _same_run(a, b):
+    assert a.summary == b.summary
+    assert a.log.keys() == b.log.keys()
+    for key in a.log:
+        np.testing.assert_array_equal(a.log[key], b.log[key], err_msg=key)
+
+
+class _Watcher:
+    """An observer that needs the log: the loop then goes sample by sample through
+    HoverPlant.output/advance instead of the compiled test-bed loop."""
+
+    def __init__(self):
+        self.samples = 0
+
+    def on_sample(self, k, log):
+        self.samples += 1
+
+    def on_close(self, result):
+        pass
+
+
+def test_batch_members_equal_single_runs_and_the_per_sample_path():
+    from etpc.runner import simulate_scenario
+    from etpc.testbed.batch import simulate_testbed_batch
+    from etpc.testbed.experiments import make_plant, simulate_testbed
+    base = [("run.duration", "3"), ("network.sc.loss", "{kind='bernoulli', p=0.2}"),
+            ("network.sc.max_consecutive_losses", "2")]
+    scns = [load_scenario("experiment1", base + [("run.seed", str(s))]) for s in (0, 1, 2)]
+    scns.append(load_scenario("experiment1", base + [("trigger.sigma_u", "0.1")]))  # own batch
+    scns.append(load_scenario("experiment1", base + [("testbed.damping", "0.01")]))
+    batch = simulate_testbed_batch(scns, "proposed")
+    assert batch[0].summary["iae"] != batch[1].summary["iae"]
+    for scn, member in zip(scns, batch):
+        _same_run(simulate_testbed(scn, "proposed"), member)
+    watcher = _Watcher()
+    stepwise = simulate_scenario(scns[0], "proposed", [watcher], plant_sim=make_plant(scns[0]))
+    assert watcher.samples == 300
+    _same_run(stepwise, batch[0])

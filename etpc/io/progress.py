@@ -61,6 +61,8 @@ class ProgressObserver:
     delay : float
     """
 
+    needs_log = False  # closed_loop need not keep the per-sample log for it
+
     def __init__(self, desc="", quiet=False, stream=None, delay=DELAY):
         self.desc = desc
         self.quiet = quiet

@@ -1,0 +1,55 @@
+"""Numba set-up of the compiled loop: a user-writable cache, chosen before numba is imported.
+
+Compiled code is cached on disk (``cache=True``) so that only the first run after an install
+pays for compilation. The cache goes to ``$NUMBA_CACHE_DIR`` when the user set it, else to
+``$XDG_CACHE_HOME/etpc/numba`` (``~/.cache/etpc/numba``): an installed package may not be able
+to write next to its sources.
+"""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["jit", "inner", "cache_dir", "kernel"]
+
+
+def cache_dir() -> str:
+    """The folder numba caches compiled etpc code in."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return os.environ["NUMBA_CACHE_DIR"]
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "etpc", "numba")
+
+
+# Set when etpc is imported (etpc/__init__.py imports this module), so before any numba import.
+os.environ.setdefault("NUMBA_CACHE_DIR", cache_dir())
+
+
+def _numba():
+    import numba
+    return numba
+
+
+def jit(fn):
+    """``numba.njit`` with the on-disk cache: the decorator of every compiled rule."""
+    return _numba().njit(cache=True)(fn)
+
+
+def inner(fn):
+    """Like :func:`jit`, for functions only compiled code calls (no Python wrapper to build)."""
+    return _numba().njit(cache=True, no_cpython_wrapper=True)(fn)
+
+
+class _Lazy:
+    """A module imported on first attribute access: importing etpc (or building the CLI
+    parser) does not import numba (and with it scipy); the first run does."""
+
+    def __init__(self, name):
+        self._name = name
+
+    def __getattr__(self, attr):
+        import importlib
+        return getattr(importlib.import_module(self._name), attr)
+
+
+kernel = _Lazy("etpc.kernel")

@@ -1,0 +1,119 @@
+"""The arrays the compiled loop works on (:mod:`etpc.kernel`), built from the public objects.
+
+Everything random is drawn here, up front, with numpy from the links' seeds (delays and losses
+per send instant); the compiled code is then deterministic. Each builder takes the objects of
+B instances and returns one named tuple whose arrays have the instance as leading axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import kernel as kn
+
+__all__ = ["ctrl_consts", "ctrl_state", "sensor_consts", "sensor_state", "link_state",
+           "log_arrays", "accumulators", "log_dict", "summary_fields", "STOP_REASONS"]
+
+#: Messages of the stop codes of :func:`etpc.kernel.run_linear`.
+STOP_REASONS = {1: "plant state is not finite", 2: "plant state left the divergence bound {:g}"}
+
+
+def _f(a):
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def ctrl_consts(ctrl):
+    """:class:`~etpc.kernel.Ctrl` of an :class:`~etpc.controller.ETPController`."""
+    return kn.Ctrl(_f(ctrl.K_aug), _f(ctrl.N_r), _f(ctrl.plant.A_aug), _f(ctrl.B_tilde_aug),
+                   _f(ctrl.schedule.Z), _f(ctrl.schedule.AdL), _f(ctrl._M), int(ctrl.window),
+                   int(ctrl._hist_len), int(ctrl.sc_bounds[1]), int(ctrl.ca_bounds[1]),
+                   ctrl.applied_inputs == "acknowledged", float(ctrl.trigger.sigma),
+                   _f(ctrl.trigger.omega))
+
+
+def ctrl_state(ctrl, batch):
+    """A fresh :class:`~etpc.kernel.CtrlState` (ẑ = 0, nothing sent) for ``batch`` instances."""
+    plant = ctrl.plant
+    nz, m = plant.n + plant.r, plant.m
+    return kn.CtrlState(np.zeros((batch, nz)), np.zeros((batch, m)), np.ones(batch, bool),
+                        np.zeros((batch, 2 * ctrl._hist_len, 2 * m)),
+                        np.full(batch, ctrl.ca_bounds[1], np.int64),
+                        np.full(batch, -2, np.int64), np.zeros((batch, m)),
+                        np.zeros((batch, nz)))
+
+
+def sensor_consts(trigger):
+    """:class:`~etpc.kernel.Sensor` of the sensor's :class:`~etpc.event_trigger.EventTrigger`."""
+    return kn.Sensor(float(trigger.sigma), _f(trigger.omega))
+
+
+def sensor_state(batch, p):
+    return kn.SensorState(np.zeros((batch, p)), np.ones(batch, bool), np.zeros((batch, p + 1)))
+
+
+def link_state(links, steps, dim, keep=False):
+    """:class:`~etpc.kernel.LinkState` of B :class:`~etpc.network.Link` s (same bounds and cap)
+    for a run of ``steps`` samples carrying payloads of ``dim`` numbers."""
+    batch = len(links)
+    first = links[0]
+    delays = np.array([lk.draws(steps)[0] for lk in links], dtype=np.int64).reshape(batch, steps)
+    loss = np.array([lk.draws(steps)[1] for lk in links], dtype=bool).reshape(batch, steps)
+    ring = int(delays.max(initial=0)) + 1
+    h1, h2 = (int(h) for h in first.bounds)
+    n_keep = steps if keep else 0
+    return kn.LinkState(delays, loss, int(first.max_consecutive_losses), h1, h2,
+                        np.zeros(batch, np.int64), np.full((batch, ring), -1, np.int64),
+                        np.full((batch, ring), -1, np.int64), np.zeros((batch, ring, dim)),
+                        np.full(batch, -1, np.int64), np.zeros((batch, dim)),
+                        np.full(batch, -1, np.int64), np.full((batch, h2 + 1), -1, np.int64),
+                        np.zeros((batch, 4), np.int64), np.zeros((batch, n_keep), bool),
+                        np.zeros((batch, n_keep), bool), np.zeros((batch, n_keep), bool),
+                        np.full((batch, n_keep), -1, np.int64))
+
+
+def log_arrays(batch, steps, plant, n_state, keep):
+    """:class:`~etpc.kernel.Log` of ``steps`` samples, or of none when not ``keep``."""
+    N = steps if keep else 0
+    f = lambda dim: np.zeros((batch, N, dim))  # noqa: E731
+    return kn.Log(f(n_state), f(plant.p), f(plant.ps), f(plant.m), f(plant.m), f(plant.m),
+                  f(plant.n + plant.r), np.full((batch, N), -1, np.int64),
+                  np.full((batch, N), -1, np.int64), np.zeros((batch, N), bool),
+                  np.zeros((batch, N), bool), np.zeros((batch, N), bool),
+                  np.zeros((batch, N), bool))
+
+
+def accumulators(batch, tail):
+    """:class:`~etpc.kernel.Acc` with a window of ``tail`` samples for the steady-state error."""
+    return kn.Acc(np.zeros(batch), np.zeros((batch, tail)), np.full(batch, -np.inf),
+                  np.ones(batch, bool), np.zeros(batch, np.int64), np.zeros(batch, np.int64))
+
+
+def log_dict(lg, b, k_done, Ts, r, w):
+    """Instance b's log as the columns of :data:`etpc.simulate.LOG_COLUMNS` (plus x, z_hat)."""
+    out = {name: getattr(lg, name)[b, :k_done] for name in lg._fields}
+    out["k"] = np.arange(k_done)
+    out["t"] = np.arange(k_done) * Ts
+    out["r"] = r[:k_done]
+    out["w"] = w[:k_done]
+    return out
+
+
+def summary_fields(acc, sc, ca, b, Ts):
+    """The figures of instance b that the accumulators and link tallies give (see
+    :func:`etpc.simulate.summary`)."""
+    steps = int(acc.k_done[b])
+    tail = acc.tail.shape[1]
+    count = min(tail, steps)
+    last = [acc.tail[b, (steps - count + i) % tail] for i in range(count)]
+    out = {"steps": steps, "duration": steps * Ts,
+           "iae": float(acc.err_sum[b] * Ts),
+           "steady_state_error": float(np.mean(last)) if steps else float("nan"),
+           "max_abs_error": float(acc.max_err[b]) if steps else float("nan"),
+           "finite": bool(acc.finite[b])}
+    for name, lk in (("sc", sc), ("ca", ca)):
+        sent, lost, disorder, violations = (int(v) for v in lk.counts[b])
+        out.update({f"{name}_rate": sent / steps if steps else 0.0,
+                    f"{name}_transmissions": sent, f"{name}_lost": lost,
+                    f"{name}_disorder": disorder, f"{name}_violations": violations,
+                    f"{name}_bounds": [lk.h1, lk.h2]})
+    return out

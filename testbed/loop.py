@@ -1,0 +1,143 @@
+"""The test-bed sample, compiled: encoders, local loops, mixer, motor limits and MuJoCo steps.
+
+:func:`run_hover` is the closed loop of :mod:`etpc.simulate` with the MuJoCo Hover as plant:
+for each sample it reads the roll encoder (event 1), runs :func:`etpc.kernel.sample` (events
+2-5), forms the voltages (:func:`hover_command`) and calls MuJoCo's ``mj_step`` through its C
+address ``nstep`` times (event 6) -- no Python in between. :class:`~testbed.plant.HoverPlant`
+uses the same :func:`hover_output` and :func:`hover_command` in its per-sample methods, so a
+run is the same whichever way it is driven. This module never imports MuJoCo: it receives the
+addresses of ``mj_step``, the ``mjModel``/``mjData`` and their arrays as integers.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from etpc import kernel as kn
+from etpc._jit import jit
+
+__all__ = ["Hover", "HoverState", "quantize", "motor", "mix", "hover_output", "hover_command",
+           "run_hover"]
+
+#: Constants of one Hover: the encoder, mixer and motor limits, the local loops, the model's
+#: addresses of roll (``q_roll``, ``v_roll``) and of pitch/yaw (−1 when locked).
+Hover = namedtuple("Hover", "counts scale bias dead_zone saturation Ts roll_range q_roll v_roll "
+                            "q_pitch kp_pitch kd_pitch q_yaw kp_yaw kd_yaw nstep")
+#: Per instance: the last pitch/yaw encoder angles (the PD's difference) and the voltages
+#: the motors act on over the current sample.
+HoverState = namedtuple("HoverState", "last_enc applied")
+
+
+@intrinsic
+def _mj_step(typingctx, fn, model, data):
+    """Call ``void mj_step(const mjModel*, mjData*)`` at address ``fn``."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def _f64_ptr(typingctx, address):
+    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+    return sig, codegen
+
+
+@jit
+def quantize(angle, counts):
+    """The angle an encoder with ``counts`` per revolution reports (nearest count), rad."""
+    return np.floor(angle * counts / (2.0 * np.pi) + 0.5) * (2.0 * np.pi / counts)
+
+
+@jit
+def hover_output(hp, qpos, y, y_s):
+    """(y_k, y_s,k): the roll encoder's angle and the true roll."""
+    roll = qpos[hp.q_roll]
+    y[0] = quantize(roll, hp.counts)
+    y_s[0] = roll
+
+
+@jit
+def motor(v, dead_zone, saturation):
+    """The voltage a motor acts on: 0 inside ±``dead_zone``, clipped to ±``saturation``."""
+    if -dead_zone < v < dead_zone:
+        return 0.0
+    return saturation if v > saturation else (-saturation if v < -saturation else v)
+
+
+@jit
+def mix(scale, bias, u, pitch, yaw):
+    """(front, back, left, right) voltages: V_r − V_l = scale·u, V_f − V_b = pitch,
+    V_r + V_l − V_f − V_b = yaw, around ``bias``."""
+    half_roll, half_pitch, quarter_yaw = 0.5 * scale * u, 0.5 * pitch, 0.25 * yaw
+    return (bias + half_pitch - quarter_yaw, bias - half_pitch - quarter_yaw,
+            bias - half_roll + quarter_yaw, bias + half_roll + quarter_yaw)
+
+
+@jit
+def hover_command(hp, hs, b, qpos, u, ctrl):
+    """Voltages of roll command ``u`` (V) into ``ctrl``: pitch/yaw PD on their encoders,
+    the mixer around the bias, each motor's dead zone and saturation (testbed/plant.py)."""
+    pitch = 0.0
+    yaw = 0.0
+    if hp.q_pitch >= 0:
+        angle = quantize(qpos[hp.q_pitch], hp.counts)
+        pitch = -hp.kp_pitch * angle - hp.kd_pitch * (angle - hs.last_enc[b, 0]) / hp.Ts
+        hs.last_enc[b, 0] = angle
+    if hp.q_yaw >= 0:
+        angle = quantize(qpos[hp.q_yaw], hp.counts)
+        yaw = -hp.kp_yaw * angle - hp.kd_yaw * (angle - hs.last_enc[b, 1]) / hp.Ts
+        hs.last_enc[b, 1] = angle
+    volts = mix(hp.scale, hp.bias, u, pitch, yaw)
+    for i in range(4):
+        v = motor(volts[i], hp.dead_zone, hp.saturation)
+        hs.applied[b, i] = v
+        ctrl[i] = v
+
+
+@jit
+def _diverged(hp, qpos, qvel, bound):
+    roll = qpos[hp.q_roll]
+    rate = qvel[hp.v_roll]
+    if not (np.isfinite(roll) and np.isfinite(rate)):
+        return True
+    return abs(roll) > hp.roll_range or max(abs(roll), abs(rate)) > bound
+
+
+@numba.njit(cache=True, nogil=True)
+def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, data, qpos_at,
+              nq, qvel_at, nv, ctrl_at, nu, w, ref, bound, k0, k1):
+    """Samples k0..k1−1 of instance b on its MuJoCo Hover; stops (``acc.stop[b] = 3``) when
+    the physics is no longer finite or leaves the roll range or ``bound``. Releases the GIL,
+    so instances may run on several threads."""
+    qpos = numba.carray(_f64_ptr(qpos_at), (nq,))
+    qvel = numba.carray(_f64_ptr(qvel_at), (nv,))
+    ctrl = numba.carray(_f64_ptr(ctrl_at), (nu,))
+    y = np.empty(1)
+    y_s = np.empty(1)
+    for k in range(k0, k1):
+        hover_output(hp, qpos, y, y_s)
+        if lg.x.shape[1]:
+            lg.x[b, k, 0] = qpos[hp.q_roll]
+            lg.x[b, k, 1] = qvel[hp.v_roll]
+        u_applied = kn.sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
+        kn.accumulate(acc, lg, b, k, y_s, ref[k])
+        hover_command(hp, hs, b, qpos, u_applied[0] + w[b, k, 0], ctrl)
+        for _ in range(hp.nstep):
+            _mj_step(step_fn, model, data)
+        if _diverged(hp, qpos, qvel, bound):
+            acc.stop[b] = 3
+            return
