@@ -18,7 +18,7 @@
 <mujoco model="hover3dof">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="Euler">  <!-- 1 kHz physics [ours]; testbed.physics_timestep -->
+  <option timestep="0.005" integrator="Euler">  <!-- 200 Hz: convergence study, docs/testbed.md; testbed.physics_timestep -->
     <flag contact="disable"/>  <!-- the frame touches nothing inside its mechanical range -->
   </option>
 

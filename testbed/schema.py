@@ -55,8 +55,9 @@ _MODE = ("\"hold\" (local time-triggered PD loop at T_s) or \"locked\" (joint re
 TESTBED_SECTION = {
     "model": Field(_string, "", "MJCF file of the hover scene; empty: models/scene.xml",
                    "a path to an MJCF file, or \"\""),
-    "physics_timestep": Field(_number(0, lo_open=True), 0.001,
-                              "MuJoCo timestep, s; must divide plant.Ts (ZOH over whole steps)",
+    "physics_timestep": Field(_number(0, lo_open=True), 0.005,
+                              "MuJoCo timestep, s; must divide plant.Ts (ZOH over whole steps); "
+                              "5 ms: docs/testbed.md, physics timestep",
                               "a number > 0 dividing plant.Ts"),
     "mixer_scale": Field(_scale, "auto",
                          "V_r - V_l per volt of roll command u; auto: makes the roll gain "

@@ -131,3 +131,23 @@ def test_bound_violation_rule_uses_held_values():
     fast = Link(ConstantDelay(0), NoLoss(), 0, horizon=30, bounds=(1, 3))
     fast.send(0, 0)
     assert fast.bound_violated(0, 0)
+
+
+def test_link_without_horizon_draws_as_it_goes():
+    link = Link(UniformDelay(1, 3), BernoulliLoss(0.2), 2, seed=3)
+    for k in range(5000):       # far past the first block of draws: no IndexError
+        link.send(k, k)
+    assert link.transmissions == 5000 and len(link.delays) >= 5000
+    sized = Link(UniformDelay(1, 3), BernoulliLoss(0.2), 2, horizon=5000, seed=3)
+    assert sized.draws(5000)[0].shape == (5000,)
+
+
+def test_declared_bounds_follow_rule_5():
+    from etpc.network import declared_bounds
+    assert declared_bounds({"kind": "uniform", "low": 2, "high": 9}, 3) == (2, 12)
+    assert declared_bounds(ConstantDelay(4), 0) == (4, 4)
+    assert declared_bounds(ConstantDelay(4), 0, [1, 7]) == (1, 7)
+    link = Link(UniformDelay(2, 9), BernoulliLoss(0.1), 3, horizon=10)
+    assert link.bounds == declared_bounds(UniformDelay(2, 9), 3)
+    with pytest.raises(ValueError, match="bounds"):
+        declared_bounds(ConstantDelay(4), 0, [5, 2])
