@@ -39,7 +39,7 @@ Ctrl = namedtuple("Ctrl", "K_aug N_r A_aug B_tilde_aug Z AdL M window hist_len h
 CtrlState = namedtuple("CtrlState", "z u_held first hist ack_delay ack_from u_tilde z_next")
 Sensor = namedtuple("Sensor", "sigma_y omega_y")
 SensorState = namedtuple("SensorState", "y_held first packet")
-LinkState = namedtuple("LinkState", "delays loss cap h1 h2 run_losses stamp arrival payload "
+LinkState = namedtuple("LinkState", "delays loss cap h1 h2 run_losses stamp arrival due payload "
                                     "T held latest_send last_send counts sent lost discarded "
                                     "dar")
 Log = namedtuple("Log", "x y y_s u_tilde u u_applied z_hat d_sc d_ca sc_sent ca_sent "
@@ -109,7 +109,12 @@ def link_send(lk, b, k, payload):
     lk.run_losses[b] = lk.run_losses[b] + 1 if lost else 0
     slot = k % lk.stamp.shape[1]
     lk.stamp[b, slot] = k
-    lk.arrival[b, slot] = -1 if lost else k + lk.delays[b, k]
+    if lost:
+        lk.arrival[b, slot] = -1
+    else:
+        arrival = k + lk.delays[b, k]
+        lk.arrival[b, slot] = arrival
+        lk.due[b, arrival % lk.due.shape[1]] += 1  # packets due at that instant
     _copy(lk.payload[b, slot], payload)
     lk.latest_send[b] = k
     lk.counts[b, SENT] += 1
@@ -129,7 +134,9 @@ def link_deliver(lk, b, k):
     h2 = lk.h2
     lk.last_send[b, k % (h2 + 1)] = lk.latest_send[b]
     keep = lk.discarded.shape[1] > 0
-    for i in range(ring):
+    due = lk.due[b, k % ring]
+    lk.due[b, k % ring] = 0
+    for i in range(ring if due else 0):
         ts = k - ring + 1 + i
         slot = ts % ring
         if ts < 0 or lk.stamp[b, slot] != ts or lk.arrival[b, slot] != k:
@@ -143,7 +150,7 @@ def link_deliver(lk, b, k):
                 lk.discarded[b, ts] = True
         if keep:
             lk.dar[b, ts] = k  # becomes k − T below, once every arrival at k is in
-    if keep:
+    if keep and due:
         for i in range(ring):
             ts = k - ring + 1 + i
             if ts >= 0 and lk.stamp[b, ts % ring] == ts and lk.arrival[b, ts % ring] == k:

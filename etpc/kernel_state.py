@@ -63,7 +63,8 @@ def link_state(links, steps, dim, keep=False):
     n_keep = steps if keep else 0
     return kn.LinkState(delays, loss, int(first.max_consecutive_losses), h1, h2,
                         np.zeros(batch, np.int64), np.full((batch, ring), -1, np.int64),
-                        np.full((batch, ring), -1, np.int64), np.zeros((batch, ring, dim)),
+                        np.full((batch, ring), -1, np.int64), np.zeros((batch, ring), np.int64),
+                        np.zeros((batch, ring, dim)),
                         np.full(batch, -1, np.int64), np.zeros((batch, dim)),
                         np.full(batch, -1, np.int64), np.full((batch, h2 + 1), -1, np.int64),
                         np.zeros((batch, 4), np.int64), np.zeros((batch, n_keep), bool),
