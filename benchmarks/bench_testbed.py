@@ -4,7 +4,9 @@ Baseline: a bare Python loop calling ``mujoco.mj_step(model, data)`` once per 1 
 the original ``models/scene.xml`` (timestep forced to 1 ms) for the same simulated time.
 Measured: one ``experiment1`` run (``proposed``) through :func:`simulate_testbed` (default
 physics timestep, compiled loop), and a batch of seeds through ``simulate_testbed_batch`` on
-one thread (aggregate real-time factor per core). Targets: single >= 1000x real time and >= 2x
+one thread (aggregate real-time factor per core); and, as whole processes (start-up included),
+``etpc testbed experiment1 --set controller.kind=proposed --set run.duration=1200 --json``
+against the bare loop script for the same 1200 s. Targets: single >= 1000x real time and >= 2x
 the baseline; batched >= 2000x per core. Each figure is the best of ``repeats`` runs (the
 machine is shared).
 
@@ -14,6 +16,8 @@ Run: ``python benchmarks/bench_testbed.py [--duration S]``.
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import time
 
 from etpc.scenario import load_scenario
@@ -44,7 +48,30 @@ def bare_mj_step(duration):
     return time.perf_counter() - start
 
 
-def measure(repeats=3, duration=60.0, batch=16):
+BARE = """
+import sys, mujoco
+m = mujoco.MjModel.from_xml_path(sys.argv[1]); m.opt.timestep = 0.001
+d = mujoco.MjData(m)
+for _ in range(int(round(float(sys.argv[2]) / 0.001))):
+    mujoco.mj_step(m, d)
+"""
+
+
+def processes(duration):
+    """Wall seconds of two whole processes for ``duration`` simulated s: ``etpc testbed
+    experiment1 --set controller.kind=proposed --json`` and the bare loop script."""
+    def timed(cmd):
+        start = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        return time.perf_counter() - start
+    etpc = timed([sys.executable, "-m", "etpc", "testbed", "experiment1",
+                  "--set", "controller.kind=proposed", "--set", f"run.duration={duration}",
+                  "--json"])
+    bare = timed([sys.executable, "-c", BARE, str(MODELS_DIR / "scene.xml"), str(duration)])
+    return etpc, bare
+
+
+def measure(repeats=3, duration=60.0, batch=16, process_duration=1200.0):
     """Return the figures as a dict (name -> number)."""
     over = [("controller.kind", "proposed"), ("run.duration", str(duration))]
     scn = load_scenario("experiment1", over)
@@ -53,7 +80,11 @@ def measure(repeats=3, duration=60.0, batch=16):
     t_single = _best(lambda: simulate_testbed(scn, "proposed"), repeats)
     seeds = [load_scenario("experiment1", over + [("run.seed", str(s))]) for s in range(batch)]
     t_batch = _best(lambda: simulate_testbed_batch(seeds, "proposed", threads=1), repeats)
-    return {"bare_mj_step_1ms_realtime_factor": duration / t_bare,
+    etpc_process, bare_process = processes(process_duration)
+    return {"process_etpc_testbed_1200s_s": etpc_process,
+            "process_bare_mj_step_1200s_s": bare_process,
+            "process_speedup_over_bare_mj_step": bare_process / etpc_process,
+            "bare_mj_step_1ms_realtime_factor": duration / t_bare,
             "testbed_realtime_factor": duration / t_single,
             "testbed_speedup_over_bare_mj_step": t_bare / t_single,
             "testbed_batch_realtime_factor_per_core": batch * duration / t_batch,
@@ -64,6 +95,8 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--process-duration", type=float, default=1200.0)
     args = ap.parse_args()
-    for name, value in measure(args.repeats, args.duration).items():
+    for name, value in measure(args.repeats, args.duration,
+                               process_duration=args.process_duration).items():
         print(f"{name:40s} {value:10.1f}")

@@ -382,8 +382,14 @@ def _run_external(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
     and nobody watches per sample, else ``output()``/``advance()`` sample by sample."""
     steps = len(r)
     fast = getattr(plant_sim, "run_samples", None)
-    if fast is not None and not observers:
-        return fast(run.args(), w, r, bound, 0, steps)
+    if fast is not None and not any(getattr(obs, "needs_log", True) for obs in observers):
+        chunk = _CHUNK if observers else steps
+        for k0 in range(0, steps, chunk):
+            why = fast(run.args(), w, r, bound, k0, min(steps, k0 + chunk))
+            _notify(observers, mirrors, log, k0, int(run.acc.k_done[0]))
+            if why is not None:
+                return why
+        return None
     lg = run.lg
     for k in range(steps):
         y, y_s = plant_sim.output()

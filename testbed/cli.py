@@ -74,6 +74,7 @@ class _Relabelled:
 
     def __init__(self, observer, label):
         self.observer, self.label = observer, label
+        self.needs_log = getattr(observer, "needs_log", True)
 
     def on_start(self, **parts):
         on_start = getattr(self.observer, "on_start", None)
