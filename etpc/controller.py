@@ -202,7 +202,7 @@ def _window_matrices(schedule, B_tilde_aug, m):
 
 
 def _interleave(on_u, on_applied, m):
-    """Columns ordered like History rows: [u_j, ū_j] for each instant j."""
+    """Columns ordered like the kernel's input ring: [u_j, ū_j] for each instant j."""
     nz = on_u.shape[0]
     return np.concatenate([on_u.reshape(nz, -1, m), on_applied.reshape(nz, -1, m)],
                           axis=2).reshape(nz, -1)
