@@ -30,14 +30,19 @@ def _numba():
     return numba
 
 
-def jit(fn):
-    """``numba.njit`` with the on-disk cache: the decorator of every compiled rule."""
-    return _numba().njit(cache=True)(fn)
+def jit(fn, **options):
+    """``numba.njit`` with the on-disk cache: the decorator of every compiled rule.
+
+    Compiled without numba's reference counting (``_nrt=False``): the rules only index arrays
+    they are given (no allocation, no array returned), and reference counting the arrays of
+    the state tuples cost about half of each sample.
+    """
+    return _numba().njit(cache=True, _nrt=False, **options)(fn)
 
 
 def inner(fn):
     """Like :func:`jit`, for functions only compiled code calls (no Python wrapper to build)."""
-    return _numba().njit(cache=True, no_cpython_wrapper=True)(fn)
+    return jit(fn, no_cpython_wrapper=True)
 
 
 class _Lazy:

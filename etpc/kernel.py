@@ -274,7 +274,8 @@ def controller_sample(c, cs, b, k, T, y_tilde, ack, r):
 
 @inner
 def sample(c, cs, sen, ss, sc, ca, lg, b, k, y, r):
-    """Events 2-5 of sample k for instance b, given the plant's y_k; returns ū_k.
+    """Events 2-5 of sample k for instance b, given the plant's y_k; ū_k is then
+    ``ca.held[b]`` (zeros until the first CA packet arrives).
 
     2. sensor trigger (19); an SC packet (k, ỹ_k, ack) goes out if it fired;
     3. the SC link delivers into the controller's buffer (newest wins), rule (5);
@@ -317,7 +318,6 @@ def sample(c, cs, sen, ss, sc, ca, lg, b, k, y, r):
         lg.ca_sent[b, k] = ca_fired
         lg.violation_sc[b, k] = sc_bad
         lg.violation_ca[b, k] = ca_bad
-    return u_applied
 
 
 @inner
@@ -341,10 +341,10 @@ def accumulate(acc, lg, b, k, y_s, r):
 
 @jit
 def external_sample(c, cs, sen, ss, sc, ca, lg, acc, b, k, y, y_s, r):
-    """One sample for a plant advanced outside (the test-bed, observers): returns ū_k."""
-    u_applied = sample(c, cs, sen, ss, sc, ca, lg, b, k, y, r)
+    """One sample for a plant advanced outside (observers watching): ū_k is then
+    ``ca.held[b]``."""
+    sample(c, cs, sen, ss, sc, ca, lg, b, k, y, r)
     accumulate(acc, lg, b, k, y_s, r)
-    return u_applied
 
 
 @inner
@@ -358,14 +358,15 @@ def _product(M, v, out):
 
 
 @jit
-def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound, k0, k1):
+def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound, k0, k1,
+               scratch):
     """Samples k0..k1−1 of every instance on the linear plant (1): output, events 2-5, then
     x_{k+1} = A x_k + B ū_k + F w_k (event 6) and the divergence check (stop codes 1: not
-    finite, 2: |x| > ``bound``)."""
+    finite, 2: |x| > ``bound``). ``scratch``: 3 rows of at least max(p, p_s, n) numbers."""
     n = x.shape[1]
-    y = np.empty(C.shape[0])
-    y_s = np.empty(Cs.shape[0])
-    nxt = np.empty(n)
+    y = scratch[0, :C.shape[0]]
+    y_s = scratch[1, :Cs.shape[0]]
+    nxt = scratch[2, :n]
     for b in range(x.shape[0]):
         if acc.stop[b]:
             continue
@@ -375,7 +376,8 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
             _product(Cs, xb, y_s)
             if lg.x.shape[1]:
                 _copy(lg.x[b, k], xb)
-            u_applied = sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
+            sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
+            u_applied = ca.held[b]
             accumulate(acc, lg, b, k, y_s, ref[k])
             for i in range(n):
                 v = 0.0

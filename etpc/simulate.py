@@ -231,10 +231,14 @@ def run_batch(controller, sensor_trigger, sc_links, ca_links, x0, r, w, divergen
     r = np.ascontiguousarray(r, dtype=float)
     run = prepare_run(controller, sensor_trigger, sc_links, ca_links, steps, plant.n, keep_log)
     kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
-                  float(divergence_bound), 0, steps)
+                  float(divergence_bound), 0, steps, _scratch(plant))
     return [result_of(kind or controller.kind, run, b, controller, r, w[b],
                     _stop_reason(run, b, plant.Ts, divergence_bound), keep_log,
                     sc_links[b].name, ca_links[b].name) for b in range(len(sc_links))]
+
+
+def _scratch(plant):
+    return np.zeros((3, max(plant.n, plant.p, plant.ps)))
 
 
 def _stop_reason(run, b, Ts, bound):
@@ -362,6 +366,7 @@ def _run_linear(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
     x = plant_sim.state.reshape(1, plant.n)
     plant_sim.state = x[0]  # the compiled loop advances the plant object's own state
     steps = len(r)
+    scratch = _scratch(plant)
     # Observers that read the log see each sample as it is done (an observer that raises
     # then ends the run right there); a progress bar is fed chunk by chunk.
     needs = any(getattr(obs, "needs_log", True) for obs in observers)
@@ -369,7 +374,7 @@ def _run_linear(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
     for k0 in range(0, steps, chunk):
         k1 = min(steps, k0 + chunk)
         kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
-                      float(bound), k0, k1)
+                      float(bound), k0, k1, scratch)
         done = int(run.acc.k_done[0])
         _notify(observers, mirrors, log, k0, done)
         if run.acc.stop[0]:
@@ -394,10 +399,10 @@ def _run_external(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
     for k in range(steps):
         y, y_s = plant_sim.output()
         lg.x[0, k] = plant_sim.state
-        u_applied = kn.external_sample(*run.args(), 0, k, np.asarray(y, dtype=float),
-                                       np.asarray(y_s, dtype=float), r[k])
+        kn.external_sample(*run.args(), 0, k, np.asarray(y, dtype=float),
+                           np.asarray(y_s, dtype=float), r[k])
         _notify(observers, mirrors, log, k, k + 1)
-        plant_sim.advance(u_applied.copy(), w[0, k])
+        plant_sim.advance(run.ca.held[0].copy(), w[0, k])
         why = plant_sim.check(bound)
         if why is not None:
             return f"t = {(k + 1) * plant.Ts:.2f} s: {why}"

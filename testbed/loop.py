@@ -6,7 +6,8 @@ for each sample it reads the roll encoder (event 1), runs :func:`etpc.kernel.sam
 address ``nstep`` times (event 6) -- no Python in between. :class:`~testbed.plant.HoverPlant`
 uses the same :func:`hover_output` and :func:`hover_command` in its per-sample methods, so a
 run is the same whichever way it is driven. This module never imports MuJoCo: it receives the
-addresses of ``mj_step``, the ``mjModel``/``mjData`` and their arrays as integers.
+addresses of ``mj_step`` and of the ``mjModel``/``mjData`` as integers, and the ``mjData``'s
+``qpos``, ``qvel``, ``ctrl`` as arrays (views of MuJoCo's memory).
 """
 
 from __future__ import annotations
@@ -43,16 +44,6 @@ def _mj_step(typingctx, fn, model, data):
         fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
         builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
         return context.get_dummy_value()
-    return sig, codegen
-
-
-@intrinsic
-def _f64_ptr(typingctx, address):
-    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
-    sig = types.CPointer(types.float64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
     return sig, codegen
 
 
@@ -117,25 +108,22 @@ def _diverged(hp, qpos, qvel, bound):
     return abs(roll) > hp.roll_range or max(abs(roll), abs(rate)) > bound
 
 
-@numba.njit(cache=True, nogil=True)
-def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, data, qpos_at,
-              nq, qvel_at, nv, ctrl_at, nu, w, ref, bound, k0, k1):
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, data, qpos, qvel,
+              ctrl, w, ref, bound, k0, k1, scratch):
     """Samples k0..k1−1 of instance b on its MuJoCo Hover; stops (``acc.stop[b] = 3``) when
     the physics is no longer finite or leaves the roll range or ``bound``. Releases the GIL,
-    so instances may run on several threads."""
-    qpos = numba.carray(_f64_ptr(qpos_at), (nq,))
-    qvel = numba.carray(_f64_ptr(qvel_at), (nv,))
-    ctrl = numba.carray(_f64_ptr(ctrl_at), (nu,))
-    y = np.empty(1)
-    y_s = np.empty(1)
+    so instances may run on several threads. ``scratch``: (2, 1) numbers of this member's."""
+    y = scratch[0]
+    y_s = scratch[1]
     for k in range(k0, k1):
         hover_output(hp, qpos, y, y_s)
         if lg.x.shape[1]:
             lg.x[b, k, 0] = qpos[hp.q_roll]
             lg.x[b, k, 1] = qvel[hp.v_roll]
-        u_applied = kn.sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
+        kn.sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
         kn.accumulate(acc, lg, b, k, y_s, ref[k])
-        hover_command(hp, hs, b, qpos, u_applied[0] + w[b, k, 0], ctrl)
+        hover_command(hp, hs, b, qpos, ca.held[b, 0] + w[b, k, 0], ctrl)
         for _ in range(hp.nstep):
             _mj_step(step_fn, model, data)
         if _diverged(hp, qpos, qvel, bound):

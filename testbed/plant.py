@@ -253,15 +253,14 @@ class HoverPlant:
     def addresses(self):
         """What :func:`testbed.loop.run_hover` needs of this plant's MuJoCo objects."""
         d = self.data
-        return (_mj_step_address(), self.model._address, d._address, d.qpos.ctypes.data,
-                d.qpos.size, d.qvel.ctypes.data, d.qvel.size, d.ctrl.ctypes.data, d.ctrl.size)
+        return _mj_step_address(), self.model._address, d._address, d.qpos, d.qvel, d.ctrl
 
     def run_samples(self, kernel_args, w, r, bound, k0, k1, b=0, hover_state=None):
         """Samples k0..k1−1 in the compiled loop (row b of the kernel's tuples); returns the
         stop reason, or None."""
         hs = self.hover_state if hover_state is None else hover_state
         loop.run_hover(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound),
-                       k0, k1)
+                       k0, k1, np.zeros((2, 1)))
         acc = kernel_args[-1]
         if not acc.stop[b]:
             return None
