@@ -14,17 +14,12 @@ import numpy as np
 from .runner import build_run, links_from, unknown_disturbance
 from .simulate import LinkStats, run_batch
 
-__all__ = ["LinkStats", "with_seed", "batch_unsupported", "simulate_batch", "simulate_seeds"]
+__all__ = ["LinkStats", "with_seed", "simulate_batch", "simulate_seeds"]
 
 
 def with_seed(scn, seed):
     """The validated scenario ``scn`` with ``run.seed = seed`` (a shallow copy)."""
     return {**scn, "run": {**scn["run"], "seed": int(seed)}}
-
-
-def batch_unsupported(scn):
-    """Why ``scn`` cannot be batched, or None: every linear scenario can (kept for callers)."""
-    return None
 
 
 def simulate_batch(scn, kind, seeds, full_log=False):
