@@ -35,6 +35,7 @@ def measure(batch=1000, duration=60.0, scalar_seeds=3):
         for seed in range(scalar_seeds):
             simulate_scenario(with_seed(scn, seed), "proposed", keep_log=False)
 
+    simulate_batch(scn, "proposed", [0])   # load the compiled code before timing
     wall_s, cpu_s = _timed(scalar)
     wall_b, cpu_b = _timed(lambda: simulate_batch(scn, "proposed", range(batch)))
     scalar_samples, batch_samples = scalar_seeds * steps, batch * steps
