@@ -21,6 +21,7 @@ Examples
 (['delayfree', 'nocomp', 'proposed'], 200)
 """
 
+from . import _jit  # noqa: F401  (numba's cache folder, chosen before numba is imported)
 from ._version import __version__
 from .api import Scenario
 from .artstein import Artstein, artstein
