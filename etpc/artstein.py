@@ -5,8 +5,9 @@ Artstein's transformation averaged over the two CA delay bounds h_1, h_2 is
     z_k = x_k + Φ_k(h_1) + Φ_k(h_2),   Φ_k(h) = ½ Σ_{i=0}^{h-1} A^{-i-1} B u_{k-h+i}     (12)-(13)
 
 which turns the delayed plant into z_{k+1} = A z_k + B̃ u_k + G w_{d,k} + F w_k with
-B̃ = ½(A^{-h_1} + A^{-h_2}) B (15) and G = (τ_CA / 2) B (notes, section 3). Every quantity here
-is a pure function of (A, B, h_1, h_2) and is computed once, when a controller is built.
+B̃ = ½(A^{-h_1} + A^{-h_2}) B (15) and G = (τ_CA / 2) B (docs/theory.md, section 3). Every
+quantity here is a pure function of (A, B, h_1, h_2) and is computed once, when a controller is
+built.
 """
 
 from __future__ import annotations
@@ -42,11 +43,11 @@ class Artstein:
     B_tilde : ndarray, n x m
         B̃ of (15).
     Gamma1 : ndarray, n x m
-        Γ₁ = ½ Σ_{i=1,2} Σ_{j=0}^{h_i-1} A^{-j-1} B (notes, section 4).
+        Γ₁ = ½ Σ_{i=1,2} Σ_{j=0}^{h_i-1} A^{-j-1} B (docs/theory.md, section 4).
     phi : ndarray, h2 x n x m
         ``phi[l-1]`` multiplies u_{k-l} in Φ_k(h_1) + Φ_k(h_2), l = 1..h_2.
     G : ndarray, n x m
-        (τ_CA / 2) B, the gain of w_d in the z dynamics (notes, section 3).
+        (τ_CA / 2) B, the gain of w_d in the z dynamics (docs/theory.md, section 3).
     """
 
     h1: int

@@ -11,8 +11,9 @@ One class, :class:`ETPController`, implements all three kinds the paper compares
 
 Which inputs the actuator applied (Ω_k, (17)) is taken from the simulator (``oracle``, as the
 paper assumes) or rebuilt from acknowledgements carried by sensor packets (``acknowledged``,
-notes section 7): a sensor packet measured at s carries the timestamp of the control packet the
-actuator applied over [s−1, s); the controller assumes that CA delay persists after s − 1.
+docs/theory.md, section 7): a sensor packet measured at s carries the timestamp of the control
+packet the actuator applied over [s−1, s); the controller assumes that CA delay persists after
+s − 1.
 """
 
 from __future__ import annotations
@@ -88,7 +89,7 @@ class ETPController:
         self.k_w_auto = gains.Kw is None
         self.k_w = k_w_steady_state(plant, self.K_z, self.art) if gains.Kw is None else gains.Kw
         self.N_r = setpoint_feedforward(plant, self.K_z, self.art)
-        # 𝒦 = [K_z, K_w C_w] acts on ẑ̄ = [ẑ; χ̂] (notes, section 1).
+        # 𝒦 = [K_z, K_w C_w] acts on ẑ̄ = [ẑ; χ̂] (docs/theory.md, section 1).
         self.K_aug = np.hstack([self.K_z, self.k_w @ plant.Cw])
         self.B_tilde_aug = np.vstack([self.art.B_tilde, np.zeros((plant.r, plant.m))])
         h2_sc, h2_ca = self.sc_bounds[1], self.ca_bounds[1]

@@ -1,7 +1,7 @@
 """Relative event triggers (9) at the controller and (19) at the sensor.
 
 A value v is sent when (v − v_sent)ᵀ Ω (v − v_sent) > σ vᵀ Ω v, where v_sent is the last value
-sent on that link (notes, section 2 fixes the stray transposes). σ = 0 is time-triggered
+sent on that link (docs/theory.md, section 2 fixes the stray transposes). σ = 0 is time-triggered
 (Remark 1): every sample is sent. The first sample is always sent so that the receiver's
 buffer holds a real value from the start.
 """

@@ -72,7 +72,7 @@ def gain_schedule(plant, L, h2_sc, art, window):
     L : ndarray, (n+r) x p
         ESO gain ℒ.
     h2_sc : int
-        Upper SC delay bound; the schedule covers 0 <= d <= h2_sc (notes, section 6).
+        Upper SC delay bound; the schedule covers 0 <= d <= h2_sc (docs/theory.md, section 6).
     art : Artstein
         Artstein matrices for the CA bounds (gives the Φ coefficients).
     window : int

@@ -12,8 +12,8 @@ A :class:`ReceiverBuffer` (Assumption 2) keeps the newest timestamp, discards ol
 
 Delay bounds follow (5): h_1 = smallest transmission delay, h_2 = N + largest transmission delay.
 Because a trigger holds its value between transmissions (8), (18), a stale buffer is still exact
-as long as no newer packet was sent before k − h_2 (notes, section 6); :meth:`Link.bound_violated`
-tests exactly that.
+as long as no newer packet was sent before k − h_2 (docs/theory.md, section 6);
+:meth:`Link.bound_violated` tests exactly that.
 """
 
 from __future__ import annotations

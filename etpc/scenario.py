@@ -97,7 +97,7 @@ SCHEMA: Spec = {
         "paper_k_w": Field(_optional_matrix, None,
                            "the paper's printed K_w, reported beside ours (not used)", "a matrix"),
         "applied_inputs": Field(_choice("oracle", "acknowledged"), "oracle",
-                                "where Ω_k's applied inputs come from (notes, section 7)",
+                                "where Ω_k's applied inputs come from (docs/theory.md, section 7)",
                                 "\"oracle\" or \"acknowledged\""),
     },
     "trigger": {

@@ -1,4 +1,5 @@
-"""Artstein's reduction (11)-(13), (15) and notes section 3, checked on simulated signals."""
+"""Artstein's reduction (11)-(13), (15) and docs/theory.md, section 3, checked on simulated
+signals."""
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ def _plant(rng, n=3, m=2):
 
 
 @pytest.mark.parametrize("h1, h2", [(0, 0), (2, 2), (1, 3), (1, 17)])
-def test_z_dynamics_match_notes_section3(h1, h2):
+def test_z_dynamics_match_theory_section3(h1, h2):
     """z_{k+1} = A z_k + B̃ u_k + B(u_{k−d_k} − ½(u_{k−h1} + u_{k−h2})) + F w_k, to 1e-9."""
     rng = np.random.default_rng(h1 * 31 + h2)
     A, B = _plant(rng)

@@ -42,7 +42,8 @@ def test_ccl_returns_a_verified_better_design(example1, designed):
                                  (2, 2), res.sigma_u, res.sigma_y)
     again = theorem1(model, res.beta)
     assert again.feasible and again.gamma == pytest.approx(res.gamma, rel=1e-4)
-    # K_w stays on the steady-state condition (notes 5), checked on the plant itself.
+    # K_w stays on the steady-state condition (docs/theory.md, section 5), checked on the plant
+    # itself.
     art = artstein(plant.A, plant.B, 2, 2)
     assert plant_steady_ys(plant, art, res.K, res.Kw) < 1e-10
 

@@ -1,4 +1,5 @@
-"""Lemma 2 (notes 9.1) and Corollary 1 (notes 9.2): M_S reproduces the simulated loop exactly."""
+"""Lemma 2 (docs/theory.md, section 9.1) and Corollary 1 (section 9.2): M_S reproduces the
+simulated loop exactly."""
 
 import numpy as np
 import pytest
@@ -85,7 +86,7 @@ def test_pi_fir_matches_the_artstein_sums():
 
 
 def test_mu_of_example1_is_the_norm_of_its_single_tap():
-    """h^CA = (2, 2): Π_k = A⁻¹B u_{d,k−1} (notes 4), so μ = ‖A⁻¹B‖₂ exactly."""
+    """h^CA = (2, 2): Π_k = A⁻¹B u_{d,k−1} (docs/theory.md, section 4), so μ = ‖A⁻¹B‖₂ exactly."""
     scn = load_scenario("example1")
     parts = build_run(scn, "proposed")
     ms = interconnected_model(parts.plant, gains_from(scn), (2, 2), (2, 2), 1e-3, 1e-3)

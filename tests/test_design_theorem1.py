@@ -1,4 +1,5 @@
-"""Theorem 1: γ is an upper bound (notes 9.3), forms agree (9b), statuses, bad input."""
+"""Theorem 1: γ is an upper bound (docs/theory.md, section 9.3), forms agree (section 9b),
+statuses, bad input."""
 
 import numpy as np
 import pytest
