@@ -26,7 +26,7 @@ from .artstein import artstein
 from .event_trigger import EventTrigger
 from .gain_schedule import gain_schedule
 from .model import Gains
-from .steady_state import k_w_steady_state, setpoint_feedforward
+from .steady_state import checked_k_w, setpoint_feedforward
 
 __all__ = ["ETPController", "KINDS", "APPLIED_INPUTS", "make_controller"]
 
@@ -87,7 +87,10 @@ class ETPController:
         self.L = gains.L
         self.K_z = self.art.k_z(gains.K)
         self.k_w_auto = gains.Kw is None
-        self.k_w = k_w_steady_state(plant, self.K_z, self.art) if gains.Kw is None else gains.Kw
+        sol = checked_k_w(plant, self.K_z, self.art) if gains.Kw is None else None
+        self.k_w = gains.Kw if sol is None else sol.k_w
+        # how far the auto K_w can be trusted (None: given by the user)
+        self.k_w_condition = None if sol is None else float(sol.condition)
         self.N_r = setpoint_feedforward(plant, self.K_z, self.art)
         # 𝒦 = [K_z, K_w C_w] acts on ẑ̄ = [ẑ; χ̂] (docs/theory.md, section 1).
         self.K_aug = np.hstack([self.K_z, self.k_w @ plant.Cw])

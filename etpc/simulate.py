@@ -175,6 +175,7 @@ def summary(kind, run, b, Ts, controller, stop_reason):
         "stop_reason": stop_reason,
         "k_w": np.asarray(controller.k_w).tolist(),
         "k_w_auto": bool(controller.k_w_auto),
+        "k_w_condition": controller.k_w_condition,
         "delay_bound_violations": f["sc_violations"] + f["ca_violations"],
         "sc_violations": f["sc_violations"],
         "ca_violations": f["ca_violations"],

@@ -20,7 +20,7 @@ import numpy as np
 
 from .model import ModelError
 
-__all__ = ["KwSolution", "k_w_solution", "steady_state_maps", "k_w_steady_state",
+__all__ = ["KwSolution", "k_w_solution", "checked_k_w", "steady_state_maps", "k_w_steady_state",
            "setpoint_feedforward",
            "KW_WARN_CONDITION", "KW_REFUSE_CONDITION", "KwConditionWarning"]
 
@@ -192,8 +192,26 @@ def _closed_loop_ys(plant, Kz, art, k_w):
     return plant.Cs @ (z - art.Gamma1 @ (Kz @ z + k_w))
 
 
+def checked_k_w(plant, Kz, art, least_squares: bool = False) -> KwSolution:
+    """:func:`k_w_solution`, warning (:class:`KwConditionWarning`) when it is ill-conditioned
+    or not the unique steady state; the controller reports its ``condition`` in the summary
+    (``k_w_condition``)."""
+    sol = k_w_solution(plant, Kz, art, least_squares)
+    if sol.ill_conditioned:
+        warnings.warn(f"controller.k_w: the steady-state system is ill-conditioned (condition "
+                      f"number {sol.condition:.3g}); K_w carries about "
+                      f"{max(0, 16 - int(np.log10(sol.condition)))} correct digits",
+                      KwConditionWarning, stacklevel=3)
+    if sol.least_squares:
+        kind = "minimum-norm (not unique)" if plant.m > plant.ps else "least-squares"
+        warnings.warn(f"controller.k_w: {kind} K_w (m = {plant.m}, p_s = {plant.ps}), "
+                      f"relative steady-state residual {sol.residual:.3g}", KwConditionWarning,
+                      stacklevel=3)
+    return sol
+
+
 def k_w_steady_state(plant, Kz, art, least_squares: bool = False) -> np.ndarray:
-    """K_w of :func:`k_w_solution`; warns (:class:`KwConditionWarning`) when ill-conditioned.
+    """K_w of :func:`checked_k_w` (which warns when it is ill-conditioned).
 
     Parameters
     ----------
@@ -215,18 +233,7 @@ def k_w_steady_state(plant, Kz, art, least_squares: bool = False) -> np.ndarray:
     >>> round(float(k_w_steady_state(p, a.k_z([[-0.2951, -0.4439]]), a)[0, 0]), 4)
     -1.1511
     """
-    sol = k_w_solution(plant, Kz, art, least_squares)
-    if sol.ill_conditioned:
-        warnings.warn(f"controller.k_w: the steady-state system is ill-conditioned (condition "
-                      f"number {sol.condition:.3g}); K_w carries about "
-                      f"{max(0, 16 - int(np.log10(sol.condition)))} correct digits",
-                      KwConditionWarning, stacklevel=2)
-    if sol.least_squares:
-        kind = "minimum-norm (not unique)" if plant.m > plant.ps else "least-squares"
-        warnings.warn(f"controller.k_w: {kind} K_w (m = {plant.m}, p_s = {plant.ps}), "
-                      f"relative steady-state residual {sol.residual:.3g}", KwConditionWarning,
-                      stacklevel=2)
-    return sol.k_w
+    return checked_k_w(plant, Kz, art, least_squares).k_w
 
 
 def setpoint_feedforward(plant, Kz, art):

@@ -45,9 +45,9 @@ __all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "Sweep
 #: ``paper_k_w``, which the CLI adds when the scenario gives it); the rows' result columns.
 SUMMARY_KEYS = ("steps", "duration", "sc_rate", "ca_rate", "sc_transmissions",
                 "ca_transmissions", "iae", "steady_state_error", "max_abs_error", "stable",
-                "stop_reason", "k_w", "k_w_auto", "delay_bound_violations", "sc_violations",
-                "ca_violations", "sc_lost", "ca_lost", "sc_disorder", "ca_disorder", "sc_bounds",
-                "ca_bounds", "paper_k_w")
+                "stop_reason", "k_w", "k_w_auto", "k_w_condition", "delay_bound_violations",
+                "sc_violations", "ca_violations", "sc_lost", "ca_lost", "sc_disorder",
+                "ca_disorder", "sc_bounds", "ca_bounds", "paper_k_w")
 STAT_KEYS = ("sc_rate", "ca_rate", "iae")
 #: What runs the tasks: the linear loop for a batch of seeds, the same seed by seed, or the
 #: MuJoCo test-bed (batched, :func:`etpc.testbed.batch.simulate_testbed_batch`). The linear

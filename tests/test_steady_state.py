@@ -219,3 +219,15 @@ def test_ill_conditioned_warns_and_reports_the_condition():
     assert sol.ill_conditioned and sol.condition > KW_WARN_CONDITION
     with pytest.warns(KwConditionWarning, match="ill-conditioned"):
         k_w_steady_state(plant, art.k_z([[-0.1, 0.0]]), art)
+
+
+def test_summary_reports_the_condition_of_the_auto_k_w():
+    """``k_w_condition`` in every run's summary: the auto K_w's (equilibrated) condition
+    number, which a user reads to know how far K_w can be trusted; None for a given K_w."""
+    from etpc.runner import simulate_scenario
+    from etpc.scenario import load_scenario
+    scn = load_scenario("example2", [("run.duration", 1.0)])
+    auto = simulate_scenario(scn, "proposed").summary
+    assert auto["k_w_auto"] and 1 <= auto["k_w_condition"] < KW_WARN_CONDITION
+    given = load_scenario("example2", [("run.duration", 1.0), ("controller.k_w", [[-1.4]])])
+    assert simulate_scenario(given, "proposed").summary["k_w_condition"] is None
