@@ -169,11 +169,14 @@ class DisturbanceSection(_Section):
 
 @dataclass(frozen=True)
 class RunSection(_Section):
-    """``[run]``: duration, seed and divergence bound."""
+    """``[run]``: duration, seed, divergence bound, and the memory (bytes) and wall-time (s)
+    budgets a run may ask for (:mod:`etpc.budget`)."""
 
     duration: float
     seed: int
     divergence_bound: float
+    max_memory: float
+    max_wall_time: float
 
 
 _SUBSECTIONS: dict[tuple[type, str], type[_Section]] = {
