@@ -222,13 +222,17 @@ def cmd_simulate(args):
     from .runner import build_run, simulate_scenario
     scn = scenario_from_args(args)
     check_run_outputs(args, scn["controller"]["kind"])
-    check_run_budget(scn)
+    # the text table explains delay-bound violations from the packets, so it keeps the log;
+    # --json alone keeps only the running totals (memory flat in duration)
+    keep_log = bool(args.log) or not args.json
+    needs_log = keep_log or bool(getattr(args, "mcap", None) or getattr(args, "plot", None))
+    check_run_budget(scn, keep_log=needs_log)
     _check_buildable(scn, build_run)
     observers_for = getattr(args, "observers_for", None)
     runs = {}
     for kind in scn["controller"]["kind"]:
         observers = observers_for(scn, kind, args) if observers_for else ()
-        result = simulate_scenario(scn, kind, observers, keep_log=bool(args.log))
+        result = simulate_scenario(scn, kind, observers, keep_log=keep_log)
         runs[kind] = result
     finish_runs(args, scn, runs)
 

@@ -1,7 +1,8 @@
 """One ``etpc`` process for many commands, with its address space capped and an alarm each.
 
 Used by the fuzz and limits tests: starting an interpreter per command would cost more than
-the commands. :func:`start` returns ``run(argv, cwd) -> {"rc", "err"}`` and a ``stop``; a
+the commands. :func:`start` returns ``run(argv, cwd) -> {"rc", "err", "out", "rss"}`` (rss:
+the worker's peak resident memory so far, bytes) and a ``stop``; a
 command that leaks past the cap gets a MemoryError (reported as ``rc = "traceback"``), one that
 hangs a TimeoutError, and a worker that dies outright fails the test that ran it.
 """
@@ -34,7 +35,9 @@ for line in sys.stdin:
         err.write(traceback.format_exc())
     finally:
         signal.alarm(0)
-    print(json.dumps({"rc": rc, "err": err.getvalue(), "out": out.getvalue()}), flush=True)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    print(json.dumps({"rc": rc, "err": err.getvalue(), "out": out.getvalue(), "rss": rss}),
+          flush=True)
 """
 
 

@@ -1,9 +1,11 @@
 """Extreme and bad inputs: one line and exit 2 before any work, or a bounded successful run.
 
-Every case runs in a worker process whose address space is capped (RLIMIT_AS, 1 GB, for the
-interpreter, numpy, MuJoCo and the command together): an input that allocates past its
-estimate fails there with a MemoryError instead of passing. The alarm is a guard against
-hangs, not a speed assertion.
+Every case runs in a worker process whose peak resident memory must stay under 1 GB for the
+interpreter, numpy, numba, MuJoCo, cvxpy and the command together (checked after each
+command), with its address space capped at 2 GB (RLIMIT_AS: LLVM and the BLAS threads reserve
+address space they never touch, so 1 GB of address space is not 1 GB of memory): an input
+that allocates past its estimate fails there with a MemoryError instead of passing. The alarm
+is a guard against hangs, not a speed assertion.
 """
 
 from types import SimpleNamespace
@@ -11,7 +13,8 @@ from types import SimpleNamespace
 import pytest
 from _cli_worker import start
 
-LIMIT = 1 << 30  # bytes of address space of the worker
+LIMIT = 2 << 30  # bytes of address space of the worker
+MEMORY = 1 << 30  # bytes of peak resident memory a command may reach
 GUARD = 120      # s per command: a hang fails the test instead of the suite
 
 
@@ -21,6 +24,7 @@ def etpc():
 
     def command(args, cwd):
         res = run(args, cwd)
+        assert res["rss"] < MEMORY, f"{args}: peak resident memory {res['rss'] / 1e6:.0f} MB"
         return SimpleNamespace(returncode=res["rc"], stderr=res["err"], stdout=res["out"])
     yield command
     stop()
@@ -141,6 +145,8 @@ def test_the_estimate_bounds_what_a_run_allocates(overrides):
     scn = load_scenario("example2" if overrides[0][0] == "run.duration" else "example1",
                         overrides)
     estimate = sum(c.memory for c in run_costs(scn))
+    simulate_scenario(scn.copy() | {"run": dict(scn["run"], duration=1.0)},
+                      scn["controller"]["kind"][0])   # the compiled code loads outside the trace
     tracemalloc.start()
     try:
         for kind in scn["controller"]["kind"]:
