@@ -10,7 +10,6 @@ arguments and bad scenarios exit with status 2 and one line.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 
@@ -115,20 +114,25 @@ def _columns(log, key):
     return [f"{key}[{i}]" for i in range(val.shape[1])], list(val.T)
 
 
-def write_log_csv(path, log, columns):
-    """One row per sample; vector signals get one column per entry (``y_s[0]``, ...)."""
+def write_log_csv(path, log, columns, units=None):
+    """One row per sample; vector signals get one column per entry (``y_s[0]``, ...).
+
+    ``units`` (log key -> unit, :func:`etpc.io.figures.column_units`) suffixes each header
+    with its unit (``y_s_rad``, ``u_V``, ``t_s``). Values are written at full precision
+    (Python's shortest round-trip repr); flags as 0/1.
+    """
+    from .io.figures import unit_suffixed
+    from .io.outputs import atomic_open
+    units = units or {}
     names, cols = [], []
     for key in columns:
         n, c = _columns(log, key)
-        names += n
-        cols += c
-    from .io.outputs import atomic_open
+        names += [unit_suffixed(name, units.get(key, "")) for name in n]
+        # whole columns to Python scalars at once: the per-value conversions dominated
+        cols += [map(str, (col.astype(int) if col.dtype == bool else col).tolist()) for col in c]
     with atomic_open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        for row in zip(*cols):
-            writer.writerow([int(v) if isinstance(v, (np.bool_, bool)) else
-                             (v.item() if hasattr(v, "item") else v) for v in row])
+        fh.write(",".join(names) + "\r\n")
+        fh.writelines(",".join(row) + "\r\n" for row in zip(*cols))
 
 
 SUMMARY_FIELDS = ("sc_rate", "ca_rate", "iae", "steady_state_error", "max_abs_error", "stable",

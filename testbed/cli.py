@@ -32,6 +32,7 @@ from etpc.cli import (
     suffixed_path,
     write_log_csv,
 )
+from etpc.io.figures import column_units
 from etpc.io.outputs import write_text
 
 __all__ = ["register", "cmd_testbed", "IDENTIFY_SCENARIO"]
@@ -199,7 +200,8 @@ class _SummaryWriter:
         from .metrics import tracking_metrics
         Ts = self.scn["plant"]["Ts"]
         if self.write_log:
-            write_log_csv(self.out_dir / f"log-{_safe(label)}.csv", result.log, LOG_COLUMNS)
+            write_log_csv(self.out_dir / f"log-{_safe(label)}.csv", result.log, LOG_COLUMNS,
+                          column_units(self.scn))
         self.saved[label] = dict(result.summary, tracking=tracking_metrics(result, Ts))
         _write_json(self.out_dir / "summary.json", {"scenario": self.scn["name"],
                                                     "runs": self.saved}

@@ -35,9 +35,22 @@ def test_log_csv(tmp_path, capsys):
     assert "sc_rate" in capsys.readouterr().out
     rows = list(csv.DictReader(path.open()))
     assert len(rows) == 20
-    for col in ("k", "t", "r", "y_s", "u", "u_applied", "d_sc", "d_ca", "sc_sent", "ca_sent"):
+    # Example 1 is dimensionless: only time and delays carry a unit
+    for col in ("k", "t_s", "r", "y_s", "u", "u_applied", "d_sc_samples", "d_ca_samples",
+                "sc_sent", "ca_sent"):
         assert col in rows[0]
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_log_csv_headers_carry_units(tmp_path):
+    """The Hover's roll model: angles in rad (as logged, whatever the plots show), the
+    control action in V; the values are the log's own, at full precision."""
+    path = tmp_path / "run.csv"
+    assert main(["simulate", "example2", "--set", "run.duration=1", "--set",
+                 "controller.kind=proposed", "--json", "--log", str(path)]) == 0
+    rows = list(csv.DictReader(path.open()))
+    assert {"t_s", "r_rad", "y_s_rad", "u_V", "u_applied_V", "w_V"} <= set(rows[0])
+    assert float(rows[-1]["t_s"]) == pytest.approx(0.99) and rows[0]["sc_sent"] in ("0", "1")
 
 
 def test_list(capsys):

@@ -120,7 +120,7 @@ def observers_for(scn, kind, args):
     out = [ProgressObserver(f"{scn['name']} {kind}", getattr(args, "quiet", False))]
     log = getattr(args, "log", None)
     if log:
-        out.append(LogObserver(log if len(kinds) == 1 else suffixed_path(log, kind)))
+        out.append(LogObserver(log if len(kinds) == 1 else suffixed_path(log, kind), scn))
     plot = getattr(args, "plot", None)
     if plot:
         collector = getattr(args, "plot_observer", None)
@@ -143,10 +143,13 @@ class LogObserver:
     Parameters
     ----------
     path : str or Path
+    scenario : dict
+        The run's validated scenario (for the units in the header).
     """
 
-    def __init__(self, path):
+    def __init__(self, path, scenario):
         self.path = Path(path)
+        self.scenario = scenario
 
     def on_sample(self, k, log):
         pass
@@ -154,7 +157,9 @@ class LogObserver:
     def on_close(self, result):
         from etpc.cli import write_log_csv
         from etpc.simulate import LOG_COLUMNS
-        write_log_csv(self.path, result.log, LOG_COLUMNS)
+
+        from .figures import column_units
+        write_log_csv(self.path, result.log, LOG_COLUMNS, column_units(self.scenario))
 
 
 class PlotObserver:
