@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import checks
 from ._jit import kernel as kn
-from .model import as_matrix
 
 __all__ = ["event_trigger", "EventTrigger"]
 
@@ -47,14 +47,8 @@ class EventTrigger:
     """
 
     def __init__(self, dim, sigma, omega, signal="u"):
-        sigma = float(sigma)
-        if not np.isfinite(sigma) or sigma < 0:
-            raise ValueError(f"trigger.sigma_{signal}: expected a finite number >= 0, got {sigma}")
-        omega = as_matrix(omega, f"trigger.omega_{signal}", rows=dim, cols=dim)
-        if not np.allclose(omega, omega.T) or np.min(np.linalg.eigvalsh(omega)) <= 0:
-            raise ValueError(f"trigger.omega_{signal}: must be symmetric positive definite")
-        self.sigma = sigma
-        self.omega = omega
+        self.sigma = checks.sigma(sigma, f"trigger.sigma_{signal}")
+        self.omega = checks.positive_definite(omega, f"trigger.omega_{signal}", dim)
         self.dim = dim
         self.reset()
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
 from ._jit import kernel as kn
 
 __all__ = [
@@ -42,22 +43,6 @@ __all__ = [
 ]
 
 
-def _nonneg_int(value, name):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ValueError(f"{name}: expected a whole number of samples >= 0, got {value!r}")
-    return int(value)
-
-
-def _probability(value, name):
-    try:
-        p = float(value)
-    except (TypeError, ValueError):
-        p = float("nan")
-    if not 0 <= p <= 1:
-        raise ValueError(f"{name}: expected a probability in [0, 1], got {value!r}")
-    return p
-
-
 @dataclass(frozen=True)
 class ConstantDelay:
     """Every packet takes ``value`` samples."""
@@ -65,7 +50,7 @@ class ConstantDelay:
     value: int
 
     def __post_init__(self):
-        _nonneg_int(self.value, "delay")
+        checks.whole(self.value, "delay")
 
     @property
     def bounds(self):
@@ -89,10 +74,9 @@ class UniformDelay:
     hold: int = 1
 
     def __post_init__(self):
-        _nonneg_int(self.low, "delay.low")
-        _nonneg_int(self.high, "delay.high")
-        if _nonneg_int(self.hold, "delay.hold") < 1:
-            raise ValueError(f"delay.hold: expected a whole number >= 1, got {self.hold}")
+        checks.whole(self.low, "delay.low")
+        checks.whole(self.high, "delay.high")
+        checks.whole(self.hold, "delay.hold", 1)
         if self.high < self.low:
             raise ValueError(f"delay: need low <= high, got low={self.low}, high={self.high}")
 
@@ -116,7 +100,7 @@ class TraceDelay:
         if len(self.values) == 0:
             raise ValueError("delay.values: expected a non-empty list of whole numbers >= 0")
         for v in self.values:
-            _nonneg_int(v, "delay.values")
+            checks.whole(v, "delay.values")
 
     @property
     def bounds(self):
@@ -141,7 +125,7 @@ class BernoulliLoss:
     p: float
 
     def __post_init__(self):
-        _probability(self.p, "loss.p")
+        checks.probability(self.p, "loss.p")
 
     def sample(self, rng, horizon):
         return rng.random(horizon) < self.p
@@ -166,7 +150,7 @@ class GilbertElliottLoss:
 
     def __post_init__(self):
         for name in ("p_good_bad", "p_bad_good", "loss_good", "loss_bad"):
-            _probability(getattr(self, name), f"loss.{name}")
+            checks.probability(getattr(self, name), f"loss.{name}")
 
     def sample(self, rng, horizon):
         flips = rng.random(horizon)
@@ -255,14 +239,11 @@ def declared_bounds(delay, max_consecutive_losses, bounds=None):
     """
     if isinstance(delay, dict):
         delay = model_from_table(delay, DELAY_MODELS)
-    N = _nonneg_int(max_consecutive_losses, "max_consecutive_losses")
+    N = checks.whole(max_consecutive_losses, "max_consecutive_losses")
     if bounds is None or bounds == "auto":
         lo, hi = delay.bounds
         return int(lo), int(N + hi)
-    out = tuple(int(h) for h in bounds)
-    if len(out) != 2 or not 0 <= out[0] <= out[1]:
-        raise ValueError(f"bounds: declared bounds need 0 <= h1 <= h2, got {bounds}")
-    return out
+    return checks.delay_bounds(bounds, "bounds")
 
 
 @dataclass
@@ -354,7 +335,7 @@ class Link:
     def __init__(self, delay, loss, max_consecutive_losses, horizon=None, seed=0, bounds=None,
                  name="link"):
         self.name = name
-        self.max_consecutive_losses = _nonneg_int(max_consecutive_losses,
+        self.max_consecutive_losses = checks.whole(max_consecutive_losses,
                                                   f"network.{name}.max_consecutive_losses")
         if self.max_consecutive_losses == 0 and not isinstance(loss, NoLoss):
             raise ValueError(f"network.{name}.max_consecutive_losses: must be >= 1 when the "

@@ -73,7 +73,7 @@ def test_uniform_hold_varies_slowly():
 def test_bad_models_name_the_field():
     with pytest.raises(ValueError, match="delay: need low <= high"):
         UniformDelay(3, 1)
-    with pytest.raises(ValueError, match=r"loss.p: expected a probability"):
+    with pytest.raises(ValueError, match=r"loss.p: expected a finite number in \[0, 1\]"):
         BernoulliLoss(1.5)
     with pytest.raises(ValueError, match="delay.values"):
         TraceDelay(())
