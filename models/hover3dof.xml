@@ -53,17 +53,23 @@
       <geom name="base_plate" type="box" size="0.2 0.2 0.02" pos="0 0 0.02" material="base"/>
       <geom name="post" type="cylinder" size="0.02 0.16" pos="0 0 0.19" material="aluminium"/>
       <body name="yaw_link" pos="0 0 0.4">  <!-- pivot 0.4 m above the floor [ours] -->
-        <!-- the gimbal links carry a token mass: the published inertias are the frame's -->
-        <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+        <!-- the yaw link (slip ring, yoke) carries J_y minus the frame's share 0.088 (ours): a
+             flat frame has I_zz = I_xx + I_yy, so J_y could not grow if the frame held it all.
+             It turns about yaw only, so its other two moments never act. The test-bed sets
+             I_zz (all three) to testbed.yaw_inertia - 0.088. -->
+        <inertial pos="0 0 0" mass="0.01" diaginertia="0.022 0.022 0.022"/>
         <joint name="yaw" axis="0 0 1"/>  <!-- unlimited: slip ring -->
         <geom name="yaw_hub" type="cylinder" size="0.025 0.02" material="aluminium"/>
         <body name="pitch_link">
+          <!-- token mass: the published J_p and J_r are the frame's -->
           <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
           <joint name="pitch" axis="0 -1 0" range="-0.6545 0.6545"/>  <!-- +-37.5 deg stops [ours] -->
           <body name="frame">
-            <!-- moving mass 2.85 kg; J_r = J_p = 0.0552, J_y = 0.110 kg m^2 (Quanser user
-                 manual); pos is the CoM offset below the pivot, set from testbed.com_offset -->
-            <inertial pos="0 0 0" mass="2.85" diaginertia="0.0552 0.0552 0.110"/>
+            <!-- moving mass 2.85 kg; J_r = J_p = 0.0552 kg m^2 (Quanser user manual); I_zz
+                 0.088 is the frame's share of J_y = 0.110 (the rest is on yaw_link, ours), far
+                 enough from J_r + J_p that +-10 % on each inertia keeps the triangle
+                 inequality; pos is the CoM offset below the pivot (testbed.com_offset) -->
+            <inertial pos="0 0 0" mass="2.85" diaginertia="0.0552 0.0552 0.088"/>
             <joint name="roll" axis="-1 0 0" range="-0.6545 0.6545"/>  <!-- +-37.5 deg stops [ours] -->
             <geom name="hub" type="box" size="0.045 0.045 0.02" material="aluminium"/>
             <geom name="arm_x" class="arm" fromto="-0.197 0 0 0.197 0 0"/>  <!-- l = 0.197 m -->

@@ -99,8 +99,13 @@ def make_plant(scn):
 
 
 def simulate_testbed(scn, kind):
-    """One kind of a scenario on the MuJoCo Hover: the ``testbed`` sweep engine."""
-    return simulate_scenario(scn, kind, plant_sim=make_plant(scn))
+    """One kind of a scenario on the MuJoCo Hover: the ``testbed`` sweep engine.
+
+    The log also holds the hover's telemetry, ``motors`` (N, 4) and ``joints`` (N, 3)
+    (:class:`testbed.metrics.TelemetryLog`), for the regression figures.
+    """
+    from .metrics import TelemetryLog
+    return simulate_scenario(scn, kind, (TelemetryLog(),), plant_sim=make_plant(scn))
 
 
 def run_experiment(scn, observers_for=None, plant_factory=make_plant, on_result=None):

@@ -1,8 +1,10 @@
 """Roll-tracking figures of a run: per set-point change, after the load disturbance, overall.
 
-These are the quantities the regression tests hold to golden values
-(``tests/golden_testbed.json``): settling time and overshoot after each set-point change,
-IAE, the steady-state error after the disturbance, and the transmission rates.
+:func:`tracking_metrics` gives settling time and overshoot after each set-point change, IAE,
+the steady-state error after the disturbance and the transmission rates (``etpc testbed``
+writes them to ``summary.json``). :func:`run_metrics` flattens one run into the scalar figures
+the regression ensembles compare (:data:`METRICS`), adding the load recovery time, the motor
+voltages and the pitch/yaw excursions from the hover's telemetry (:class:`TelemetryLog`).
 
 A step's segment runs from its set-point change to the next change of the set-point or of the
 disturbance (whichever comes first), so the disturbance does not count against a step.
@@ -12,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["change_indices", "step_response", "tracking_metrics"]
+__all__ = ["change_indices", "step_response", "tracking_metrics", "TelemetryLog", "METRICS",
+           "run_metrics"]
 
 
 def change_indices(signal):
@@ -106,3 +109,104 @@ def tracking_metrics(result, Ts, band=0.05, window=3.0):
     s = result.summary
     return {"steps": steps, "disturbance": disturbance, "iae": s["iae"],
             "sc_rate": s["sc_rate"], "ca_rate": s["ca_rate"], "stable": s["stable"]}
+
+
+class TelemetryLog:
+    """Closed-loop observer adding the hover's telemetry to the run's log when it closes.
+
+    ``log["motors"]`` (N, 4): the voltages the motors act on over the sample before k (after
+    dead zone and saturation, V); ``log["joints"]`` (N, 3): yaw, pitch, roll at k, rad.
+    """
+
+    def on_start(self, plant_sim, **_):
+        self._plant, self._motors, self._joints = plant_sim, [], []
+
+    def on_sample(self, k, log):
+        tel = self._plant.telemetry()
+        self._motors.append(tel["motors"])
+        self._joints.append(tel["joints"])
+
+    def on_close(self, result):
+        result.log["motors"] = np.array(self._motors, dtype=float).reshape(-1, 4)
+        result.log["joints"] = np.array(self._joints, dtype=float).reshape(-1, 3)
+
+
+# name: (unit, meaning) of every figure of run_metrics, in table order
+METRICS = {
+    "roll_iae": ("rad s", "IAE of roll over the run"),
+    "overshoot": ("%", "largest overshoot of any set-point change"),
+    "settling_time": ("s", "longest 5 % settling time (censored at the segment's end)"),
+    "load_peak": ("rad", "peak |roll error| after the load step"),
+    "load_recovery": ("s", "time after the load until |error| stays within 10 % of its peak"),
+    "steady_state_error": ("rad", "mean |roll error| over the last second before the next change"),
+    "sc_rate": ("", "sensor packets per sample"),
+    "ca_rate": ("", "control packets per sample"),
+    "v_peak": ("V", "largest |motor voltage| (after dead zone and saturation)"),
+    "v_rms": ("V", "RMS motor voltage"),
+    "pitch_excursion": ("rad", "RMS of pitch minus its set-point"),
+    "yaw_excursion": ("rad", "RMS of yaw minus its set-point"),
+}
+
+
+def _held(steps, t):
+    """A piecewise-constant set-point [[t, deg], ...] at times ``t``, rad."""
+    out = np.zeros(len(t))
+    for start, deg in steps:
+        out[t >= start - 1e-12] = np.radians(deg)
+    return out
+
+
+def run_metrics(result, scn, recovery_band=0.1, window=1.0):
+    """The scalar regression figures (:data:`METRICS`) of one test-bed run.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run of :func:`testbed.experiments.simulate_testbed` (its log has the telemetry).
+    scn : dict
+        The run's scenario (``plant.Ts``, the pitch/yaw set-points).
+    recovery_band : float
+        Load recovery: |error| within this fraction of its peak to the end of the segment.
+    window : float
+        Steady-state error: mean |error| over the last ``window`` s of the load's segment.
+
+    Returns
+    -------
+    dict
+        ``{name: float}`` in :data:`METRICS` order (NaN when the run has no set-point change
+        or no load step), plus ``stable`` (bool).
+    """
+    Ts = scn["plant"]["Ts"]
+    tm = tracking_metrics(result, Ts, window=window)
+    log = result.log
+    t, n = log["t"], len(log["t"])
+    err = np.abs(log["y_s"][:, 0] - log["r"][:, 0])
+    nan = float("nan")
+    out = dict.fromkeys(METRICS, nan)
+    out.update(roll_iae=tm["iae"], sc_rate=tm["sc_rate"], ca_rate=tm["ca_rate"])
+    if tm["steps"]:
+        ends = [s["t"] for s in tm["steps"][1:]] + [n * Ts]
+        out["overshoot"] = max(s["overshoot"] for s in tm["steps"])
+        out["settling_time"] = max(end - s["t"] if s["settling_time"] is None
+                                   else s["settling_time"] for s, end in zip(tm["steps"], ends))
+    w_changes = change_indices(log["w"])
+    if len(w_changes):
+        i = int(w_changes[0])
+        r_changes = [int(j) for j in change_indices(log["r"][:, :1]) if j > i]
+        seg = err[i:(r_changes[0] if r_changes else n)]
+        outside = np.flatnonzero(seg > recovery_band * seg.max())
+        out["load_peak"] = float(seg.max())
+        out["load_recovery"] = float(len(seg) if outside[-1] == len(seg) - 1
+                                     else outside[-1] + 1) * Ts
+        out["steady_state_error"] = tm["disturbance"][0]["steady_state_error"]
+    motors, joints = log["motors"], log["joints"]
+    if len(motors):
+        out["v_peak"] = float(np.abs(motors).max())
+        out["v_rms"] = float(np.sqrt(np.mean(motors ** 2)))
+        tb = scn["testbed"]
+        for col, axis in ((1, "pitch"), (0, "yaw")):
+            dev = joints[:, col] - _held(tb[f"{axis}_steps"], t)
+            locked = tb[f"{axis}_mode"] == "locked"
+            out[f"{axis}_excursion"] = 0.0 if locked else float(np.sqrt(np.mean(dev ** 2)))
+    out["stable"] = bool(tm["stable"])
+    return out

@@ -1,16 +1,22 @@
 """Finding, editing and compiling the MJCF of the 3-DOF Hover (``models/``).
 
-The scenario's ``[testbed]`` section sets the parameters nobody publishes (damping, dry
-friction, motor time constant, centre-of-mass offset), the physics timestep and which of
+The scenario's ``[testbed]`` section sets the physical constants (K_f, K_t, l, J_r, J_p, J_y,
+the moving mass; defaults: the published values), the parameters nobody publishes (damping,
+dry friction, motor time constant, centre-of-mass offset), the physics timestep and which of
 pitch/yaw are locked; they are applied to the MJCF with ``mujoco.MjSpec`` before compiling,
 so the file on disk stays the documented default.
+
+J_y is split between the frame (its ``I_zz`` as in the file, 0.088 kg m² by default) and the
+yaw link (the rest): a flat frame's ``I_zz`` is ``I_xx + I_yy``, MuJoCo's triangle limit, so a
+frame holding all of J_y could not take a larger J_y.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["TestbedError", "MODELS_DIR", "model_path", "steps_per_sample", "compile_model"]
+__all__ = ["TestbedError", "MODELS_DIR", "model_path", "steps_per_sample", "check_inertia",
+           "compile_model"]
 
 # testbed/models is a link to the top-level models/ folder, so the MJCF is found the same way
 # from a clone, an editable install and a wheel (setuptools copies through the link).
@@ -57,6 +63,57 @@ def steps_per_sample(timestep, Ts):
     return n
 
 
+def check_inertia(roll, pitch, yaw, frame_zz):
+    """Refuse inertias the MJCF cannot hold, naming the ``testbed`` keys.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : float
+        ``testbed.roll_inertia``, ``pitch_inertia``, ``yaw_inertia``, kg m².
+    frame_zz : float
+        The frame's own share of J_y (its ``I_zz`` in the MJCF), kg m².
+
+    Examples
+    --------
+    >>> check_inertia(0.0552, 0.0552, 0.110, 0.088)
+    >>> check_inertia(0.02, 0.0552, 0.110, 0.088)
+    Traceback (most recent call last):
+    ...
+    model.TestbedError: testbed.roll_inertia, testbed.pitch_inertia: the frame's principal moments (0.02, 0.0552, 0.088) kg m^2 break the triangle inequality (each at most the sum of the other two; 0.088 is the frame's share of J_y in the MJCF)
+    """
+    moments = (roll, pitch, frame_zz)
+    if any(2 * m > sum(moments) * (1 + 1e-9) for m in moments):
+        raise TestbedError(
+            f"testbed.roll_inertia, testbed.pitch_inertia: the frame's principal moments "
+            f"({roll:g}, {pitch:g}, {frame_zz:g}) kg m^2 break the triangle inequality (each at "
+            f"most the sum of the other two; {frame_zz:g} is the frame's share of J_y in the MJCF)")
+    if yaw <= frame_zz:
+        raise TestbedError(f"testbed.yaw_inertia: must exceed the frame's own share of J_y in "
+                           f"the MJCF ({frame_zz:g} kg m^2), got {yaw:g}")
+
+
+def _set_physics(spec, tb, path):
+    """The physical constants of ``tb`` into the spec (rotor sites keep their directions)."""
+    import numpy as np
+    frame, yaw_link = spec.body("frame"), spec.body("yaw_link")
+    actuators = [spec.actuator(name) for name in ("front", "back", "left", "right")]
+    sites = [spec.site(name) for name in ("front", "back", "left", "right")]
+    if None in (yaw_link, *sites):
+        raise TestbedError(f"testbed.model: {path}: needs a body 'yaw_link' and sites front, "
+                           f"back, left, right (the rotor axes)")
+    frame_zz = float(frame.inertia[2])
+    check_inertia(tb["roll_inertia"], tb["pitch_inertia"], tb["yaw_inertia"], frame_zz)
+    frame.mass = tb["mass"]
+    frame.inertia = [tb["roll_inertia"], tb["pitch_inertia"], frame_zz]
+    yaw_link.inertia = [tb["yaw_inertia"] - frame_zz] * 3
+    for act, site in zip(actuators, sites):
+        sign = 1.0 if act.gear[5] >= 0 else -1.0       # front/back negative (models/README.md)
+        act.gear[2] = tb["thrust_constant"]
+        act.gear[5] = sign * tb["torque_constant"]
+        direction = np.asarray(site.pos, dtype=float)
+        site.pos = direction / np.linalg.norm(direction) * tb["arm_length"]
+
+
 def compile_model(tb, Ts):
     """Load the MJCF named by ``tb``, apply its parameters and compile it.
 
@@ -75,7 +132,8 @@ def compile_model(tb, Ts):
     ------
     TestbedError
         The file cannot be read or compiled (message: the file and MuJoCo's error), a joint
-        or actuator the test-bed needs is missing, or the timestep does not divide ``Ts``.
+        or actuator the test-bed needs is missing, the inertias break the triangle inequality
+        (:func:`check_inertia`), or the timestep does not divide ``Ts``.
     """
     import mujoco
     steps_per_sample(tb["physics_timestep"], Ts)
@@ -98,6 +156,7 @@ def compile_model(tb, Ts):
     for act in actuators:
         act.dynprm[0] = tb["motor_time_constant"]
     frame.ipos = [0.0, 0.0, -tb["com_offset"]]
+    _set_physics(spec, tb, path)
     for axis in ("pitch", "yaw"):
         if tb[f"{axis}_mode"] == "locked":
             spec.delete(joints[axis])

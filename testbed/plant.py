@@ -162,6 +162,9 @@ class HoverPlant:
         K_f l / J_r of the model, rad/s² per volt of V_r − V_l.
     ks : float
         Roll acceleration per volt of command u (``mixer.scale · roll_gain``), the K_s of (39).
+    hold_gains : dict
+        ``{"pitch": b_p, "yaw": b_y}``: the axis gains the hold loops are tuned for
+        (``testbed.pitch_gain``/``yaw_gain``; auto: the model's), rad/s² per V.
 
     Examples
     --------
@@ -195,9 +198,15 @@ class HoverPlant:
         self._roll_q = self._qadr["roll"]
         self._roll_v = int(self.model.jnt_dofadr[self.model.joint("roll").id])
         w = tb["hold_bandwidth"]
+        # the axis gains b the hold loops are tuned for: the model's, or a stored calibration
+        self.hold_gains = {axis: gains[axis] if tb[f"{axis}_gain"] == "auto"
+                           else tb[f"{axis}_gain"] for axis in ("pitch", "yaw") if axis in gains}
         # critically damped PD on the encoder angle: kp = ω²/b, kd = 2ω/b
-        self._hold = {axis: (self._qadr[axis], w * w / gains[axis], 2 * w / gains[axis])
-                      for axis in ("pitch", "yaw") if axis in self._qadr}
+        self._hold = {axis: (self._qadr[axis], w * w / b, 2 * w / b)
+                      for axis, b in self.hold_gains.items()}
+        self._setpoints = {axis: [(t, math.radians(deg)) for t, deg in tb[f"{axis}_steps"]]
+                           for axis in self._hold}
+        self._k = 0
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(-1)
             if x0.size != 2:
@@ -229,14 +238,23 @@ class HoverPlant:
         qpos, last = self.data.qpos, self._last_enc
         for axis, (adr, kp, kd) in self._hold.items():
             angle = quantize(qpos[adr], self.counts)
-            cmd[axis] = -kp * angle - kd * (angle - last[axis]) / self.Ts
+            cmd[axis] = kp * (self.setpoint(axis) - angle) - kd * (angle - last[axis]) / self.Ts
             last[axis] = angle
+        self._k += 1
         volts = self.mixer.voltages(float(u_applied[0]) + float(w[0]), cmd.get("pitch", 0.0),
                                     cmd.get("yaw", 0.0))
         dz, sat = self.dead_zone, self.saturation
         self._applied = [motor_voltage(v, dz, sat) for v in volts]
         self.data.ctrl[:] = self._applied
         self._mj_step(self.model, self.data, self.nstep)
+
+    def setpoint(self, axis):
+        """Set-point of the ``"pitch"`` or ``"yaw"`` loop over the current sample, rad."""
+        t, value = self._k * self.Ts, 0.0
+        for start, target in self._setpoints[axis]:
+            if t >= start - 1e-12:
+                value = target
+        return value
 
     def check(self, bound):
         """None while the physics is finite and roll inside its range; else the reason."""

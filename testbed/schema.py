@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from etpc.scenario import (
     Field,
     _bool,
@@ -21,6 +23,7 @@ from etpc.scenario import (
     _integer,
     _number,
     _string,
+    _times_values,
     register_scenario_dir,
     register_section,
 )
@@ -32,6 +35,18 @@ SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
 def _scale(v):
     return v if v == "auto" else _number(0, lo_open=True)(v)
+
+
+def _gain(v):
+    return v if v == "auto" else _number(0, lo_open=True)(v)
+
+
+def _setpoints(v):
+    """[[t, deg], ...] with increasing times, scalar values."""
+    out = _times_values(v)
+    if any(len(np.ravel(val)) != 1 for _, val in out):
+        raise ValueError
+    return [[t, float(np.ravel(val)[0])] for t, val in out]
 
 
 def _variants(v):
@@ -80,6 +95,32 @@ TESTBED_SECTION = {
     "com_offset": Field(_number(-0.1, 0.1), 0.0,
                         "centre of mass below the pivot, m (not published; > 0: pendulum)",
                         "a number in [-0.1, 0.1]"),
+    "thrust_constant": Field(_number(0, lo_open=True), 0.1188,
+                             "K_f, thrust per volt of each motor, N/V (Quanser user manual)",
+                             "a number > 0"),
+    "torque_constant": Field(_number(0), 0.0036,
+                             "K_t, reaction torque per volt of each motor, N m/V (Quanser user "
+                             "manual)", "a number >= 0"),
+    "arm_length": Field(_number(0, lo_open=True), 0.197,
+                        "l, pivot to rotor axis, m (Quanser user manual)", "a number > 0"),
+    "roll_inertia": Field(_number(0, lo_open=True), 0.0552,
+                          "J_r, kg m^2 (Quanser user manual)", "a number > 0"),
+    "pitch_inertia": Field(_number(0, lo_open=True), 0.0552,
+                           "J_p, kg m^2 (Quanser user manual)", "a number > 0"),
+    "yaw_inertia": Field(_number(0, lo_open=True), 0.110,
+                         "J_y at the level pose, kg m^2 (Quanser user manual)", "a number > 0"),
+    "mass": Field(_number(0, lo_open=True), 2.85, "moving mass of the frame, kg (Quanser user "
+                  "manual); acts on the dynamics only through com_offset", "a number > 0"),
+    "pitch_gain": Field(_gain, "auto", "pitch acceleration per volt of V_f - V_b the pitch loop "
+                        "is tuned for, rad/s^2 per V; auto: the compiled model's (calibration)",
+                        "\"auto\" or a number > 0"),
+    "yaw_gain": Field(_gain, "auto", "yaw acceleration per volt of V_r + V_l - V_f - V_b the yaw "
+                      "loop is tuned for, rad/s^2 per V; auto: the compiled model's",
+                      "\"auto\" or a number > 0"),
+    "pitch_steps": Field(_setpoints, [[0.0, 0.0]], "set-point of the pitch loop, [[t, deg], ...]",
+                         "a list of [time >= 0, deg], times increasing"),
+    "yaw_steps": Field(_setpoints, [[0.0, 0.0]], "set-point of the yaw loop, [[t, deg], ...]",
+                       "a list of [time >= 0, deg], times increasing"),
     "pitch_mode": Field(_choice("hold", "locked"), "hold", "how pitch is held", _MODE),
     "yaw_mode": Field(_choice("hold", "locked"), "hold", "how yaw is held", _MODE),
     "hold_bandwidth": Field(_number(0, lo_open=True), 4.0,
