@@ -12,7 +12,8 @@ identify     least-squares identification of the roll model
 experiments  variants of a scenario and their runs through ``etpc``'s closed loop
 metrics      roll-tracking figures (settling time, overshoot, IAE, ...)
 render       offscreen rendering (EGL, OSMesa fallback), video and snapshots
-regression   golden roll-tracking figures of the experiments and their comparison
+regression   roll-tracking regression: calibration, ensembles, baseline file, paired test
+regress_cli  ``etpc testbed regress``
 
 Recording, figures and progress (docs/recording.md): recording, figures, paper_figures,
 report_cli, run_options, progress (the TOML writer they use is ``etpc.toml_dump``).

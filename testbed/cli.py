@@ -38,9 +38,11 @@ IDENTIFY_SCENARIO = "experiment1"
 def register(subparsers):
     """Add ``testbed`` to the ``etpc`` parser."""
     p = subparsers.add_parser(
-        "testbed", help="run a scenario on the MuJoCo 3-DOF Hover (or: testbed identify)",
+        "testbed", help="run a scenario on the MuJoCo 3-DOF Hover (or: testbed identify, "
+        "testbed regress)",
         description="Run SCENARIO on the MuJoCo 3-DOF Hover through the same links and "
-        "controller as `etpc simulate`; `etpc testbed identify` fits its roll model.")
+        "controller as `etpc simulate`; `etpc testbed identify` fits its roll model; "
+        "`etpc testbed regress --help`: roll-tracking regression against a baseline.")
     add_scenario_args(p)
     add_run_args(p)                      # --log, and --mcap/--plot/--quiet when installed
     p.add_argument("--video", metavar="PATH.mp4", help="film the run (offscreen, EGL/OSMesa)")
@@ -48,6 +50,8 @@ def register(subparsers):
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default: out/<scenario>-<UTC time>)")
     p.set_defaults(func=cmd_testbed)
+    from .regress_cli import attach
+    attach(p)                            # etpc testbed regress ...
 
 
 def _safe(label):

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["change_indices", "step_response", "tracking_metrics", "TelemetryLog", "METRICS",
-           "run_metrics"]
+__all__ = ["change_indices", "step_response", "rise_time", "tracking_metrics", "TelemetryLog",
+           "METRICS", "run_metrics"]
 
 
 def change_indices(signal):
@@ -63,6 +63,37 @@ def step_response(t, y, start_value, target, band=0.05):
         return overshoot, 0.0
     last = outside[-1]
     return overshoot, (None if last == len(y) - 1 else float(t[last + 1]))
+
+
+def rise_time(t: np.ndarray, y: np.ndarray, start_value: float, target: float,
+              low: float = 0.1, high: float = 0.9) -> float | None:
+    """Time from ``low`` to ``high`` of the step, crossings interpolated between samples.
+
+    None when the output never reaches ``high``; linear interpolation keeps the figure
+    continuous in the physics (a sample count would move in steps of T_s).
+
+    Examples
+    --------
+    >>> t = np.arange(0, 5, 0.01)
+    >>> round(rise_time(t, 1 - np.exp(-2 * t), 0.0, 1.0), 3)
+    1.099
+    """
+    step = target - start_value
+    if step == 0 or len(y) < 2:
+        return None
+    frac = (np.asarray(y) - start_value) / step
+    times = []
+    for level in (low, high):
+        above = np.flatnonzero(frac >= level)
+        if len(above) == 0:
+            return None
+        j = above[0]
+        if j == 0:
+            times.append(float(t[0]))
+            continue
+        f0, f1 = frac[j - 1], frac[j]
+        times.append(float(t[j - 1] + (level - f0) / (f1 - f0) * (t[j] - t[j - 1])))
+    return times[1] - times[0]
 
 
 def tracking_metrics(result, Ts, band=0.05, window=3.0):
@@ -118,15 +149,15 @@ class TelemetryLog:
     dead zone and saturation, V); ``log["joints"]`` (N, 3): yaw, pitch, roll at k, rad.
     """
 
-    def on_start(self, plant_sim, **_):
+    def on_start(self, plant_sim, **_) -> None:
         self._plant, self._motors, self._joints = plant_sim, [], []
 
-    def on_sample(self, k, log):
+    def on_sample(self, k: int, log: dict) -> None:
         tel = self._plant.telemetry()
         self._motors.append(tel["motors"])
         self._joints.append(tel["joints"])
 
-    def on_close(self, result):
+    def on_close(self, result) -> None:
         result.log["motors"] = np.array(self._motors, dtype=float).reshape(-1, 4)
         result.log["joints"] = np.array(self._joints, dtype=float).reshape(-1, 3)
 
@@ -134,6 +165,7 @@ class TelemetryLog:
 # name: (unit, meaning) of every figure of run_metrics, in table order
 METRICS = {
     "roll_iae": ("rad s", "IAE of roll over the run"),
+    "rise_time": ("s", "mean 10-90 % rise time of the set-point changes"),
     "overshoot": ("%", "largest overshoot of any set-point change"),
     "settling_time": ("s", "longest 5 % settling time (censored at the segment's end)"),
     "load_peak": ("rad", "peak |roll error| after the load step"),
@@ -156,7 +188,8 @@ def _held(steps, t):
     return out
 
 
-def run_metrics(result, scn, recovery_band=0.1, window=1.0):
+def run_metrics(result, scn: dict, recovery_band: float = 0.1,
+                window: float = 1.0) -> dict:
     """The scalar regression figures (:data:`METRICS`) of one test-bed run.
 
     Parameters
@@ -185,8 +218,17 @@ def run_metrics(result, scn, recovery_band=0.1, window=1.0):
     out = dict.fromkeys(METRICS, nan)
     out.update(roll_iae=tm["iae"], sc_rate=tm["sc_rate"], ca_rate=tm["ca_rate"])
     if tm["steps"]:
+        y, r = log["y_s"][:, 0], log["r"][:, 0]
+        starts = [int(round(s["t"] / Ts)) for s in tm["steps"]]
+        bounds = sorted(set(starts + [int(j) for j in change_indices(log["w"])] + [n]))
+        rises = []
+        for i in starts:
+            end = next(b for b in bounds if b > i)
+            rise = rise_time(t[i:end] - t[i], y[i:end], y[i - 1] if i else y[0], r[i])
+            rises.append((end - i) * Ts if rise is None else rise)
+        out["rise_time"] = float(np.mean(rises))
         ends = [s["t"] for s in tm["steps"][1:]] + [n * Ts]
-        out["overshoot"] = max(s["overshoot"] for s in tm["steps"])
+        out["overshoot"] = float(max(s["overshoot"] for s in tm["steps"]))
         out["settling_time"] = max(end - s["t"] if s["settling_time"] is None
                                    else s["settling_time"] for s, end in zip(tm["steps"], ends))
     w_changes = change_indices(log["w"])

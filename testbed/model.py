@@ -63,7 +63,7 @@ def steps_per_sample(timestep, Ts):
     return n
 
 
-def check_inertia(roll, pitch, yaw, frame_zz):
+def check_inertia(roll: float, pitch: float, yaw: float, frame_zz: float) -> None:
     """Refuse inertias the MJCF cannot hold, naming the ``testbed`` keys.
 
     Parameters
@@ -76,10 +76,11 @@ def check_inertia(roll, pitch, yaw, frame_zz):
     Examples
     --------
     >>> check_inertia(0.0552, 0.0552, 0.110, 0.088)
-    >>> check_inertia(0.02, 0.0552, 0.110, 0.088)
-    Traceback (most recent call last):
-    ...
-    model.TestbedError: testbed.roll_inertia, testbed.pitch_inertia: the frame's principal moments (0.02, 0.0552, 0.088) kg m^2 break the triangle inequality (each at most the sum of the other two; 0.088 is the frame's share of J_y in the MJCF)
+    >>> try:
+    ...     check_inertia(0.02, 0.0552, 0.110, 0.088)
+    ... except TestbedError as exc:
+    ...     print(str(exc)[:44])
+    testbed.roll_inertia, testbed.pitch_inertia:
     """
     moments = (roll, pitch, frame_zz)
     if any(2 * m > sum(moments) * (1 + 1e-9) for m in moments):

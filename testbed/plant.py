@@ -248,7 +248,7 @@ class HoverPlant:
         self.data.ctrl[:] = self._applied
         self._mj_step(self.model, self.data, self.nstep)
 
-    def setpoint(self, axis):
+    def setpoint(self, axis: str) -> float:
         """Set-point of the ``"pitch"`` or ``"yaw"`` loop over the current sample, rad."""
         t, value = self._k * self.Ts, 0.0
         for start, target in self._setpoints[axis]:

@@ -118,5 +118,5 @@ def test_nan_and_range_stop_with_reason(tmp_path, monkeypatch):
 def test_testbed_keys_are_checked():
     with pytest.raises(ScenarioError, match="testbed.pitch_mode"):
         _tb(("testbed.pitch_mode", "free"))
-    with pytest.raises(ScenarioError, match="unknown key 'testbed.mass'"):
-        _tb(("testbed.mass", "3"))
+    with pytest.raises(ScenarioError, match="unknown key 'testbed.colour'"):
+        _tb(("testbed.colour", "3"))
