@@ -39,14 +39,20 @@ from .metrics import METRICS, run_metrics
 
 __all__ = ["ALPHA", "JITTERS", "JITTER", "DEFAULT_SCENARIOS", "FORMAT", "calibrate",
            "jitter", "member_scenarios", "ensemble", "model_hash", "versions",
-           "MARGIN", "make_baseline", "paired_test", "holm", "mde", "Row", "compare_run", "decide",
-           "sd_within", "mean_ci"]
+           "MARGIN", "RESOLUTION", "margin", "make_baseline", "paired_test", "holm", "mde",
+           "Row", "compare_run", "decide", "sd_within", "mean_ci"]
 
 ALPHA = 0.01          # family-wise false-alarm rate of one regress run
 JITTERS = 4           # baseline runs per seed (1 + 3 would do as well; all are jittered)
 JITTER = 1e-5         # rad and rad/s, uniform ±: 0.013 encoder counts
 POWER = 0.8           # power at which the minimum detectable effect is quoted
 MARGIN = 1e-3         # smallest change of interest, fraction of the baseline mean (numerics)
+# absolute floors of the margin: what the rig or the physics cannot resolve. Overshoot: one
+# encoder count (7.7e-4 rad) is 0.44 % of a 10 deg step; a systematic 7e-6 rad initial offset
+# moved the proposed controller's first overshoot by 0.18 points in every seed alike.
+# Excursions: the 1 ms physics step is accurate to about 1e-6 rad; unexcited pitch and yaw
+# move by 1e-13 rad, which a finer step doubles (docs/testbed.md).
+RESOLUTION = {"overshoot": 0.5, "pitch_excursion": 1e-6, "yaw_excursion": 1e-6}
 DEFAULT_SCENARIOS = ("experiment1", "experiment2", "experiment3")
 FORMAT = 1
 
@@ -253,6 +259,17 @@ def mean_ci(x: Sequence[float]) -> tuple[float, float]:
                                   / np.sqrt(len(x)))
 
 
+def margin(metric: str, base_mean: float) -> float:
+    """Minimum-effect margin of a figure: :data:`MARGIN` of its mean, at least its resolution.
+
+    Examples
+    --------
+    >>> margin("roll_iae", 0.5), margin("overshoot", 2.0)
+    (0.0005, 0.5)
+    """
+    return max(MARGIN * abs(base_mean), RESOLUTION.get(metric, 0.0))
+
+
 def sd_within(b: np.ndarray) -> float:
     """Spread of a figure between the jittered runs of one seed, pooled over seeds.
 
@@ -294,7 +311,7 @@ def compare_run(base_run: dict, cand: dict, n: int) -> list[Row]:
             continue
         per_seed = b.mean(axis=1)
         base_mean = float(per_seed.mean())
-        delta, sd, p = paired_test(c - per_seed, MARGIN * abs(base_mean))
+        delta, sd, p = paired_test(c - per_seed, margin(name, base_mean))
         rel = 100 * delta / abs(base_mean) if base_mean != 0 else float("nan")
         dz = delta / sd if sd > 0 else (0.0 if delta == 0 else float("inf") * np.sign(delta))
         rows.append(Row(base_run["scenario"], base_run["label"], name, mean_ci(per_seed),
@@ -311,6 +328,6 @@ def decide(rows: list[Row], n: int, jitters: int = JITTERS,
     for row, rej, adj in zip(rows, rejected, adjusted):
         row.changed, row.p_holm = bool(rej), float(adj)
         scale = abs(row.base[0])
-        row.mde_rel = (100 * mde(row.sd_within, n, len(rows), MARGIN * scale, jitters, alpha)
-                       / scale if scale > 0 else float("nan"))
+        row.mde_rel = (100 * mde(row.sd_within, n, len(rows), margin(row.metric, scale),
+                                 jitters, alpha) / scale if scale > 0 else float("nan"))
     return rows
