@@ -95,7 +95,9 @@ def _load_baseline(path):
     from .regression import FORMAT
     try:
         data = json.loads(Path(path).read_text())
-        ok = data.get("format") == FORMAT and data["runs"] and data["seeds"]
+        keys = {"scenario", "label", "kind", "scn", "metrics", "stable", "model_sha256"}
+        ok = (data.get("format") == FORMAT and data["runs"] and data["seeds"]
+              and all(keys <= set(run) for run in data["runs"]))
     except (OSError, ValueError, AttributeError, KeyError, TypeError) as exc:
         raise CliError(f"--baseline: cannot read {path}: {' '.join(str(exc).split())}") from None
     if not ok:
