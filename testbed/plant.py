@@ -162,6 +162,9 @@ class HoverPlant:
         K_f l / J_r of the model, rad/s² per volt of V_r − V_l.
     ks : float
         Roll acceleration per volt of command u (``mixer.scale · roll_gain``), the K_s of (39).
+    hold_gains : dict
+        ``{"pitch": b_p, "yaw": b_y}``: the axis gains the hold loops are tuned for
+        (``testbed.pitch_gain``/``yaw_gain``; auto: the model's), rad/s² per V.
 
     Examples
     --------
@@ -195,9 +198,16 @@ class HoverPlant:
         self._roll_q = self._qadr["roll"]
         self._roll_v = int(self.model.jnt_dofadr[self.model.joint("roll").id])
         w = tb["hold_bandwidth"]
+        # the axis gains b the hold loops are tuned for: the model's, or a stored calibration
+        self.hold_gains = {axis: gains[axis] if tb[f"{axis}_gain"] == "auto"
+                           else tb[f"{axis}_gain"] for axis in ("pitch", "yaw") if axis in gains}
         # critically damped PD on the encoder angle: kp = ω²/b, kd = 2ω/b
-        self._hold = {axis: (self._qadr[axis], w * w / gains[axis], 2 * w / gains[axis])
-                      for axis in ("pitch", "yaw") if axis in self._qadr}
+        self._hold = {axis: (self._qadr[axis], w * w / b, 2 * w / b)
+                      for axis, b in self.hold_gains.items()}
+        self._setpoints = {axis: (np.array([t for t, _ in tb[f"{axis}_steps"]], dtype=float),
+                                  np.radians([deg for _, deg in tb[f"{axis}_steps"]]))
+                           for axis in ("pitch", "yaw")}
+        self._k = 0
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(-1)
             if x0.size != 2:
@@ -215,14 +225,17 @@ class HoverPlant:
                                 self._roll_q, self._roll_v, int(hold["pitch"][0]),
                                 float(hold["pitch"][1]), float(hold["pitch"][2]),
                                 int(hold["yaw"][0]), float(hold["yaw"][1]),
-                                float(hold["yaw"][2]), int(self.nstep))
+                                float(hold["yaw"][2]), int(self.nstep),
+                                *self._setpoints["pitch"], *self._setpoints["yaw"])
         self.hover_state = self.new_state(1)
         self.bind(self.hover_state, 0)
         self._y, self._y_s = np.zeros(1), np.zeros(1)
 
-    def new_state(self, batch):
-        """A :class:`testbed.loop.HoverState` for ``batch`` instances (filled by :meth:`bind`)."""
-        return loop.HoverState(np.zeros((batch, 2)), np.zeros((batch, 4)))
+    def new_state(self, batch: int, steps: int = 0):
+        """A :class:`testbed.loop.HoverState` for ``batch`` instances (filled by :meth:`bind`),
+        logging the telemetry of ``steps`` samples (0: none)."""
+        return loop.HoverState(np.zeros((batch, 2)), np.zeros((batch, 4)),
+                               np.zeros((batch, steps, 4)), np.zeros((batch, steps, 3)))
 
     def bind(self, hover_state, b):
         """Make row b of ``hover_state`` this plant's: encoders as they read now, and the
@@ -242,13 +255,33 @@ class HoverPlant:
     def output(self):
         """(y_k, y_s,k): roll as the encoder reports it, and the true roll (rad)."""
         loop.hover_output(self.hover, self.data.qpos, self._y, self._y_s)
+        loop.hover_record(self.hover, self.hover_state, 0, self._k, self.data.qpos)
         return self._y.copy(), self._y_s.copy()
 
     def advance(self, u_applied, w):
         """Hold the voltages of command ``u_applied + w`` (V) over one sample."""
         u = float(np.ravel(u_applied)[0]) + float(np.ravel(w)[0])
-        loop.hover_command(self.hover, self.hover_state, 0, self.data.qpos, u, self.data.ctrl)
+        loop.hover_command(self.hover, self.hover_state, 0, self._k, self.data.qpos, u,
+                           self.data.ctrl)
         self._mj_step(self.model, self.data, self.nstep)
+        self._k += 1
+
+    def keep_telemetry(self, steps: int) -> None:
+        """Log the telemetry of the next ``steps`` samples of a run not yet started
+        (:meth:`attach_telemetry` adds it to the run's log)."""
+        if self._k:
+            raise RuntimeError("keep_telemetry: the run has started")
+        self.hover_state = self.new_state(1, steps)
+        self.bind(self.hover_state, 0)
+
+    def attach_telemetry(self, result, hover_state=None, b: int = 0) -> None:
+        """Add the logged telemetry to ``result.log`` for the samples it holds: ``motors``
+        (N, 4), the voltages acted on over the sample before k (V), and ``joints`` (N, 3),
+        yaw, pitch, roll at k (rad); row b of ``hover_state`` (default: this plant's)."""
+        hs = self.hover_state if hover_state is None else hover_state
+        n = len(result.log["k"])
+        result.log["motors"] = hs.motors[b, :n].copy()
+        result.log["joints"] = hs.joints[b, :n].copy()
 
     def addresses(self):
         """What :func:`testbed.loop.run_hover` needs of this plant's MuJoCo objects."""
@@ -262,6 +295,7 @@ class HoverPlant:
         loop.run_hover(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound),
                        k0, k1, np.zeros((2, 1)))
         acc = kernel_args[-1]
+        self._k = int(acc.k_done[b])
         if not acc.stop[b]:
             return None
         why = self.check(bound) or "the physics state is not finite"
