@@ -23,8 +23,8 @@ from numba.extending import intrinsic
 from etpc import kernel as kn
 from etpc._jit import jit
 
-__all__ = ["Hover", "HoverState", "quantize", "motor", "mix", "setpoint", "hover_output",
-           "hover_record", "hover_command", "run_hover"]
+__all__ = ["Hover", "HoverState", "quantize", "motor", "mix", "setpoint_arrays", "setpoint",
+           "hover_output", "hover_record", "hover_command", "run_hover"]
 
 #: Constants of one Hover: the encoder, mixer and motor limits, the local loops, the model's
 #: addresses of roll (``q_roll``, ``v_roll``) and of pitch/yaw (−1 when locked), and the
@@ -80,6 +80,13 @@ def mix(scale, bias, u, pitch, yaw):
     half_roll, half_pitch, quarter_yaw = 0.5 * scale * u, 0.5 * pitch, 0.25 * yaw
     return (bias + half_pitch - quarter_yaw, bias - half_pitch - quarter_yaw,
             bias - half_roll + quarter_yaw, bias + half_roll + quarter_yaw)
+
+
+def setpoint_arrays(steps):
+    """``testbed.pitch_steps``/``yaw_steps`` ([[t, deg], ...]) as the (times in s, values in
+    rad) arrays :func:`setpoint` reads."""
+    times = np.array([float(t) for t, _ in steps], dtype=float)
+    return times, np.radians(np.array([float(deg) for _, deg in steps], dtype=float))
 
 
 @jit

@@ -162,11 +162,11 @@ METRICS = {
 
 
 def _held(steps, t):
-    """A piecewise-constant set-point [[t, deg], ...] at times ``t``, rad."""
-    out = np.zeros(len(t))
-    for start, deg in steps:
-        out[t >= start - 1e-12] = np.radians(deg)
-    return out
+    """A piecewise-constant set-point [[t, deg], ...] at times ``t``, rad: what the hold loop
+    of :mod:`testbed.loop` tracks."""
+    from .loop import setpoint, setpoint_arrays
+    times, values = setpoint_arrays(steps)
+    return np.array([setpoint(times, values, float(ti)) for ti in t])
 
 
 def run_metrics(result, scn: dict, recovery_band: float = 0.1,

@@ -204,8 +204,7 @@ class HoverPlant:
         # critically damped PD on the encoder angle: kp = ω²/b, kd = 2ω/b
         self._hold = {axis: (self._qadr[axis], w * w / b, 2 * w / b)
                       for axis, b in self.hold_gains.items()}
-        self._setpoints = {axis: (np.array([t for t, _ in tb[f"{axis}_steps"]], dtype=float),
-                                  np.radians([deg for _, deg in tb[f"{axis}_steps"]]))
+        self._setpoints = {axis: loop.setpoint_arrays(tb[f"{axis}_steps"])
                            for axis in ("pitch", "yaw")}
         self._k = 0
         if x0 is not None:
