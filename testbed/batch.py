@@ -57,7 +57,7 @@ def simulate_testbed_batch(scenarios: list[dict], kind: str, *,
     -------
     list of SimResult
         Member i equals ``simulate_testbed(scenarios[i], kind)`` bit for bit (summary and
-        log); its links are :class:`~etpc.simulate.LinkStats`.
+        log, telemetry included); its links are :class:`~etpc.simulate.LinkStats`.
 
     Examples
     --------
@@ -92,12 +92,15 @@ def _run_group(parts, plants, pool):
                       [p.ca_link for p in parts], steps, 2, True)
     w = np.ascontiguousarray([p.signals.omega + p.signals.omega_u for p in parts], dtype=float)
     r = np.ascontiguousarray(first.signals.r, dtype=float)
-    hs = plants[0].new_state(len(plants))
+    hs = plants[0].new_state(len(plants), steps)
     for b, plant in enumerate(plants):
         plant.bind(hs, b)
     args = run.args()
     bound = first.divergence_bound
     stops = list(pool.map(lambda b: plants[b].run_samples(args, w, r, bound, 0, steps, b, hs),
                           range(len(plants))))
-    return [result_of(first.kind, run, b, first.controller, r, w[b], stops[b], True,
-                      p.sc_link.name, p.ca_link.name) for b, p in enumerate(parts)]
+    out = [result_of(first.kind, run, b, first.controller, r, w[b], stops[b], True,
+                     p.sc_link.name, p.ca_link.name) for b, p in enumerate(parts)]
+    for b, (plant, res) in enumerate(zip(plants, out)):
+        plant.attach_telemetry(res, hs, b)
+    return out

@@ -16,6 +16,7 @@ import copy
 
 from etpc.runner import build_run, simulate_scenario
 from etpc.scenario import ScenarioError, validate
+from etpc.simulate import closed_loop
 
 __all__ = ["variants", "run_labels", "check_runs", "make_plant", "simulate_testbed",
            "run_experiment"]
@@ -99,8 +100,18 @@ def make_plant(scn):
 
 
 def simulate_testbed(scn, kind):
-    """One kind of a scenario on the MuJoCo Hover: the ``testbed`` sweep engine."""
-    return simulate_scenario(scn, kind, plant_sim=make_plant(scn))
+    """One kind of a scenario on the MuJoCo Hover: the ``testbed`` sweep engine.
+
+    The log also holds the hover's telemetry, ``motors`` (N, 4) and ``joints`` (N, 3)
+    (:meth:`testbed.plant.HoverPlant.attach_telemetry`), for the regression figures.
+    """
+    parts = build_run(scn, kind)
+    plant = make_plant(scn)
+    plant.keep_telemetry(parts.signals.steps)
+    result = closed_loop(plant, parts.controller, parts.sensor_trigger, parts.sc_link,
+                         parts.ca_link, parts.signals, parts.divergence_bound, (), kind)
+    plant.attach_telemetry(result)
+    return result
 
 
 def run_experiment(scn, observers_for=None, plant_factory=make_plant, on_result=None):

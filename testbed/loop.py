@@ -23,16 +23,20 @@ from numba.extending import intrinsic
 from etpc import kernel as kn
 from etpc._jit import jit
 
-__all__ = ["Hover", "HoverState", "quantize", "motor", "mix", "hover_output", "hover_command",
-           "run_hover"]
+__all__ = ["Hover", "HoverState", "quantize", "motor", "mix", "setpoint_arrays", "setpoint",
+           "hover_output", "hover_record", "hover_command", "run_hover"]
 
 #: Constants of one Hover: the encoder, mixer and motor limits, the local loops, the model's
-#: addresses of roll (``q_roll``, ``v_roll``) and of pitch/yaw (−1 when locked).
+#: addresses of roll (``q_roll``, ``v_roll``) and of pitch/yaw (−1 when locked), and the
+#: pitch/yaw set-points as step times (s) and values (rad), ``sp_*_t``/``sp_*_v``.
 Hover = namedtuple("Hover", "counts scale bias dead_zone saturation Ts roll_range q_roll v_roll "
-                            "q_pitch kp_pitch kd_pitch q_yaw kp_yaw kd_yaw nstep")
-#: Per instance: the last pitch/yaw encoder angles (the PD's difference) and the voltages
-#: the motors act on over the current sample.
-HoverState = namedtuple("HoverState", "last_enc applied")
+                            "q_pitch kp_pitch kd_pitch q_yaw kp_yaw kd_yaw nstep "
+                            "sp_pitch_t sp_pitch_v sp_yaw_t sp_yaw_v")
+#: Per instance: the last pitch/yaw encoder angles (the PD's difference), the voltages the
+#: motors act on over the current sample, and the telemetry log (``motors`` (B, N, 4): the
+#: voltages acted on over the sample before k; ``joints`` (B, N, 3): yaw, pitch, roll at k;
+#: N = 0 keeps none).
+HoverState = namedtuple("HoverState", "last_enc applied motors joints")
 
 
 @intrinsic
@@ -78,19 +82,54 @@ def mix(scale, bias, u, pitch, yaw):
             bias - half_roll + quarter_yaw, bias + half_roll + quarter_yaw)
 
 
+def setpoint_arrays(steps):
+    """``testbed.pitch_steps``/``yaw_steps`` ([[t, deg], ...]) as the (times in s, values in
+    rad) arrays :func:`setpoint` reads."""
+    times = np.array([float(t) for t, _ in steps], dtype=float)
+    return times, np.radians(np.array([float(deg) for _, deg in steps], dtype=float))
+
+
 @jit
-def hover_command(hp, hs, b, qpos, u, ctrl):
-    """Voltages of roll command ``u`` (V) into ``ctrl``: pitch/yaw PD on their encoders,
-    the mixer around the bias, each motor's dead zone and saturation (testbed/plant.py)."""
+def setpoint(times, values, t):
+    """A piecewise-constant set-point at time ``t``: the value of the last step started by
+    then (0 before the first), rad."""
+    value = 0.0
+    for i in range(times.shape[0]):
+        if t >= times[i] - 1e-12:
+            value = values[i]
+    return value
+
+
+@jit
+def hover_record(hp, hs, b, k, qpos):
+    """Row k of instance b's telemetry (when kept): the voltages of the sample before k and
+    the joint angles at k (0 for a locked joint)."""
+    if k >= hs.motors.shape[1]:
+        return
+    for i in range(4):
+        hs.motors[b, k, i] = hs.applied[b, i]
+    hs.joints[b, k, 0] = qpos[hp.q_yaw] if hp.q_yaw >= 0 else 0.0
+    hs.joints[b, k, 1] = qpos[hp.q_pitch] if hp.q_pitch >= 0 else 0.0
+    hs.joints[b, k, 2] = qpos[hp.q_roll]
+
+
+@jit
+def hover_command(hp, hs, b, k, qpos, u, ctrl):
+    """Voltages of roll command ``u`` (V) at sample k into ``ctrl``: pitch/yaw PD on their
+    encoders towards their set-points, the mixer around the bias, each motor's dead zone and
+    saturation (testbed/plant.py)."""
     pitch = 0.0
     yaw = 0.0
+    t = k * hp.Ts
     if hp.q_pitch >= 0:
         angle = quantize(qpos[hp.q_pitch], hp.counts)
-        pitch = -hp.kp_pitch * angle - hp.kd_pitch * (angle - hs.last_enc[b, 0]) / hp.Ts
+        target = setpoint(hp.sp_pitch_t, hp.sp_pitch_v, t)
+        pitch = hp.kp_pitch * (target - angle) - hp.kd_pitch * (angle - hs.last_enc[b, 0]) / hp.Ts
         hs.last_enc[b, 0] = angle
     if hp.q_yaw >= 0:
         angle = quantize(qpos[hp.q_yaw], hp.counts)
-        yaw = -hp.kp_yaw * angle - hp.kd_yaw * (angle - hs.last_enc[b, 1]) / hp.Ts
+        target = setpoint(hp.sp_yaw_t, hp.sp_yaw_v, t)
+        yaw = hp.kp_yaw * (target - angle) - hp.kd_yaw * (angle - hs.last_enc[b, 1]) / hp.Ts
         hs.last_enc[b, 1] = angle
     volts = mix(hp.scale, hp.bias, u, pitch, yaw)
     for i in range(4):
@@ -118,12 +157,13 @@ def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, data, 
     y_s = scratch[1]
     for k in range(k0, k1):
         hover_output(hp, qpos, y, y_s)
+        hover_record(hp, hs, b, k, qpos)
         if lg.x.shape[1]:
             lg.x[b, k, 0] = qpos[hp.q_roll]
             lg.x[b, k, 1] = qvel[hp.v_roll]
         kn.sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
         kn.accumulate(acc, lg, b, k, y_s, ref[k])
-        hover_command(hp, hs, b, qpos, ca.held[b, 0] + w[b, k, 0], ctrl)
+        hover_command(hp, hs, b, k, qpos, ca.held[b, 0] + w[b, k, 0], ctrl)
         for _ in range(hp.nstep):
             _mj_step(step_fn, model, data)
         if _diverged(hp, qpos, qvel, bound):

@@ -118,8 +118,8 @@ def test_nan_and_range_stop_with_reason(tmp_path, monkeypatch):
 def test_testbed_keys_are_checked():
     with pytest.raises(ScenarioError, match="testbed.pitch_mode"):
         _tb(("testbed.pitch_mode", "free"))
-    with pytest.raises(ScenarioError, match="unknown key 'testbed.mass'"):
-        _tb(("testbed.mass", "3"))
+    with pytest.raises(ScenarioError, match="unknown key 'testbed.colour'"):
+        _tb(("testbed.colour", "3"))
 
 
 def _same_run(a, b):
@@ -148,7 +148,8 @@ def test_batch_members_equal_single_runs_and_the_per_sample_path():
     from etpc.testbed.batch import simulate_testbed_batch
     from etpc.testbed.experiments import make_plant, simulate_testbed
     base = [("run.duration", "3"), ("network.sc.loss", "{kind='bernoulli', p=0.2}"),
-            ("network.sc.max_consecutive_losses", "2")]
+            ("network.sc.max_consecutive_losses", "2"),
+            ("testbed.pitch_steps", "[[0.5, 4.0]]"), ("testbed.yaw_steps", "[[1.0, -6.0]]")]
     scns = [load_scenario("experiment1", base + [("run.seed", str(s))]) for s in (0, 1, 2)]
     scns.append(load_scenario("experiment1", base + [("trigger.sigma_u", "0.1")]))  # own batch
     scns.append(load_scenario("experiment1", base + [("testbed.damping", "0.01")]))
@@ -156,7 +157,14 @@ def test_batch_members_equal_single_runs_and_the_per_sample_path():
     assert batch[0].summary["iae"] != batch[1].summary["iae"]
     for scn, member in zip(scns, batch):
         _same_run(simulate_testbed(scn, "proposed"), member)
+    # the pitch/yaw set-points act and the telemetry sees them
+    yaw, pitch = batch[0].log["joints"][-1, :2]
+    assert pitch > math.radians(2.0) and yaw < math.radians(-2.0)
+    assert batch[0].log["motors"].shape == (300, 4)
     watcher = _Watcher()
-    stepwise = simulate_scenario(scns[0], "proposed", [watcher], plant_sim=make_plant(scns[0]))
+    plant = make_plant(scns[0])
+    plant.keep_telemetry(300)
+    stepwise = simulate_scenario(scns[0], "proposed", [watcher], plant_sim=plant)
+    plant.attach_telemetry(stepwise)
     assert watcher.samples == 300
     _same_run(stepwise, batch[0])
