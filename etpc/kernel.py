@@ -32,7 +32,7 @@ __all__ = ["Ctrl", "CtrlState", "Sensor", "SensorState", "LinkState", "Log", "Ac
            "SENT", "LOST", "DISORDER", "VIOLATIONS", "fires", "loss_capped", "newer",
            "violates", "link_send", "link_deliver", "control_law", "eso_update",
            "controller_sample", "record_applied", "sample", "accumulate", "run_linear",
-           "external_sample"]
+           "external_sample", "account_log"]
 
 Ctrl = namedtuple("Ctrl", "K_aug N_r A_aug B_tilde_aug Z AdL M window hist_len h2_sc h2_ca "
                           "acknowledged sigma_u omega_u")
@@ -345,6 +345,27 @@ def external_sample(c, cs, sen, ss, sc, ca, lg, acc, b, k, y, y_s, r):
     ``ca.held[b]``."""
     sample(c, cs, sen, ss, sc, ca, lg, b, k, y, r)
     accumulate(acc, lg, b, k, y_s, r)
+
+
+@jit
+def account_log(sc, ca, lg, acc, b, sc_sent, ca_sent, y_s, r):
+    """Instance b's link tallies and summary accumulators for the samples of a log kept
+    outside this loop (a real-time run): each sample's sends go through :func:`link_send`,
+    then both links deliver (rule (5) into ``lg.violation_sc``/``violation_ca`` when kept)
+    in the order of :func:`sample`, and y_s, r through :func:`accumulate`. The links' delays
+    and losses must be those the run's packets met (its trace)."""
+    keep = lg.violation_sc.shape[1] > 0
+    for k in range(y_s.shape[0]):
+        if sc_sent[k]:
+            link_send(sc, b, k, sc.held[b])  # payloads do not enter the tallies
+        sc_bad = link_deliver(sc, b, k)[1]
+        if ca_sent[k]:
+            link_send(ca, b, k, ca.held[b])
+        ca_bad = link_deliver(ca, b, k)[1]
+        if keep:
+            lg.violation_sc[b, k] = sc_bad
+            lg.violation_ca[b, k] = ca_bad
+        accumulate(acc, lg, b, k, y_s[k], r[k])
 
 
 @inner

@@ -32,7 +32,7 @@ from ._jit import kernel as kn
 from .network import Packet
 
 __all__ = ["LinearPlant", "Signals", "SimResult", "LinkStats", "closed_loop", "run_batch",
-           "prepare_run", "result_of", "summary", "LOG_COLUMNS"]
+           "prepare_run", "result_of", "summary", "result_of_log", "LOG_COLUMNS"]
 
 LOG_COLUMNS = ("k", "t", "r", "y_s", "y", "u_tilde", "u", "u_applied", "d_sc", "d_ca",
                "sc_sent", "ca_sent", "w", "violation_sc", "violation_ca")
@@ -185,6 +185,49 @@ def summary(kind, run, b, Ts, controller, stop_reason):
         "sc_bounds": f["sc_bounds"],
         "ca_bounds": f["ca_bounds"],
     }
+
+
+def result_of_log(kind, log, sc_link, ca_link, controller, stop_reason) -> SimResult:
+    """The :class:`SimResult` of a run whose samples ran outside the compiled loop (real time).
+
+    Its summary comes from the same accumulators and link tallies as every offline run's:
+    the sends of ``log["sc_sent"]``/``log["ca_sent"]`` go through the kernel's link rules on
+    ``sc_link``/``ca_link`` (whose delays and losses must be the ones the packets met: the
+    run's trace) and ``log["y_s"]``, ``log["r"]`` through its accumulators. So a run that an
+    offline run reproduces sample for sample gets that run's summary, bit for bit.
+
+    Parameters
+    ----------
+    kind : str
+    log : dict
+        At least ``k``, ``y``, ``y_s``, ``r``, ``u``, ``sc_sent`` and ``ca_sent``; the bound
+        rule (5) fills ``violation_sc`` and ``violation_ca``.
+    sc_link, ca_link : Link
+        Fresh links of the run's trace; they get the run's packets.
+    controller : ETPController
+    stop_reason : str or None
+
+    Returns
+    -------
+    SimResult
+    """
+    plant = controller.plant
+    steps = len(log["k"])
+    tail = max(1, int(round(SETTLE_WINDOW / plant.Ts)))
+    run = _Run(controller.consts, None, None, None,
+               ks.link_state([sc_link], steps, plant.p + 1, True),
+               ks.link_state([ca_link], steps, plant.m, True),
+               ks.log_arrays(1, steps, plant, 0, True), ks.accumulators(1, tail))
+    kn.account_log(run.sc, run.ca, run.lg, run.acc, 0, np.asarray(log["sc_sent"], bool),
+                   np.asarray(log["ca_sent"], bool),
+                   np.ascontiguousarray(log["y_s"], dtype=float),
+                   np.ascontiguousarray(log["r"], dtype=float))
+    log["violation_sc"], log["violation_ca"] = run.lg.violation_sc[0], run.lg.violation_ca[0]
+    mirrors = [_PacketMirror(sc_link, run.sc, np.asarray(log["y"], dtype=float)[None]),
+               _PacketMirror(ca_link, run.ca, np.asarray(log["u"], dtype=float)[None])]
+    _notify((), mirrors, log, 0, steps)
+    return SimResult(kind, log, summary(kind, run, 0, plant.Ts, controller, stop_reason),
+                     sc_link, ca_link, controller, stop_reason)
 
 
 def result_of(kind, run, b, controller, signals_r, w, stop_reason, keep_log, sc_name, ca_name):

@@ -122,6 +122,8 @@ def test_run_under_a_flood_completes_and_replays_exactly(tmp_path):
         # nothing late: the trace is the scenario's own draws, so the run is `etpc testbed`
         offline = simulate_testbed(realtime_scenario(scn, "proposed"), "proposed")
         assert np.array_equal(offline.log["y_s"], run.result.log["y_s"])
+        summary = {k: v for k, v in run.result.summary.items() if k != "realtime"}
+        assert summary == offline.summary
 
 
 def test_killed_controller_trips_the_watchdog(tmp_path):

@@ -15,8 +15,9 @@ from hypothesis import strategies as st
 
 from etpc.realtime import packets as pk
 from etpc.realtime.trace import link_trace, trace_scenario
-from etpc.runner import simulate_scenario
+from etpc.runner import links_from, simulate_scenario
 from etpc.scenario import load_scenario
+from etpc.simulate import result_of_log
 from etpc.toml_dump import write_toml
 
 KEY = b"0123456789abcdef0123456789abcdef"
@@ -106,13 +107,15 @@ def test_random_bytes_never_crash_and_are_all_counted(blobs):
 
 
 def _trace_of(result):
-    """(sent, arrivals) of each link of an offline run, as the nodes log them."""
+    """(sent, arrivals, planned) of each link of an offline run, as the nodes and shim log
+    them."""
     out = {}
     for name, link, sent in (("sc", result.sc_link, result.log["sc_sent"]),
                              ("ca", result.ca_link, result.log["ca_sent"])):
         arrivals = np.array([[p.timestamp, 0, 0, p.arrival] for p in link.packets
                              if not p.lost and p.arrival < len(sent)], np.int64).reshape(-1, 4)
-        out[name] = (sent, arrivals)
+        planned = {p.timestamp: -1 if p.lost else p.arrival for p in link.packets}
+        out[name] = (sent, arrivals, planned)
     return out
 
 
@@ -129,8 +132,8 @@ def test_the_trace_scenario_replays_a_run_bit_for_bit(tmp_path):
     assert first.summary["sc_lost"] > 0 and first.summary["sc_disorder"] > 0
     steps = first.summary["steps"]
     traces = {}
-    for name, (sent, arrivals) in _trace_of(first).items():
-        delays, lost = link_trace(sent, arrivals, steps)
+    for name, (sent, arrivals, planned) in _trace_of(first).items():
+        delays, lost = link_trace(sent, arrivals, steps, planned)
         traces[name] = (delays, lost, sent)
     bounds = {"sc": first.sc_link.bounds, "ca": first.ca_link.bounds}
     path = tmp_path / "trace.toml"
@@ -139,6 +142,19 @@ def test_the_trace_scenario_replays_a_run_bit_for_bit(tmp_path):
     for key in ("y_s", "u", "u_applied", "d_sc", "d_ca", "sc_sent", "ca_sent"):
         assert np.array_equal(first.log[key], again.log[key]), key
     assert again.sc_link.bounds == first.sc_link.bounds
+    # The summary of a run from its log alone (what a real-time run has) is the offline one's.
+    log = {key: first.log[key] for key in ("k", "y", "y_s", "r", "u", "sc_sent", "ca_sent")}
+    rebuilt = result_of_log("proposed", log, *links_from(load_scenario(path)), first.controller,
+                            None)
+    assert rebuilt.summary == first.summary
+    for key in ("violation_sc", "violation_ca"):
+        assert np.array_equal(log[key], first.log[key]), key
+    for name in ("sc_link", "ca_link"):
+        assert _fates(getattr(rebuilt, name)) == _fates(getattr(first, name)), name
+
+
+def _fates(link):
+    return [(p.timestamp, p.arrival, p.discarded, p.delay_at_receiver) for p in link.packets]
 
 
 def _node(*args, timeout=60):

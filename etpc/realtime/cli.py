@@ -114,7 +114,8 @@ def cmd_node(args) -> None:
         sock = open_socket(listen, args.fd)
     except (ScenarioError, NodeError, ValueError) as exc:
         raise CliError(str(exc)) from None
-    from .node import no_gc_pauses, realtime_priority
+    from .node import no_gc_pauses, realtime_priority, warm_up
+    warm_up(parts, plant_sim if args.role == "plant" else None)
     cfg = NodeConfig(sock, peers, key, args.speed, Path(args.report) if args.report else None,
                      args.timeout, {"scheduler": realtime_priority(args.rt_priority)})
     from .controller_node import run_controller_node

@@ -115,8 +115,9 @@ def run_realtime(scn: dict, kind: str, workdir: Path, engine=None, plant: str = 
     ca_sent = clog["ca_sent"] if clog is not None else \
         np.isin(np.arange(horizon), records[records[:, 0] == 1, 1])
     sc_d, sc_lost = tr.link_trace(plog["sc_sent"], clog["arrivals"] if clog is not None
-                                  else _EMPTY, horizon)
-    ca_d, ca_lost = tr.link_trace(ca_sent, plog["arrivals"], horizon)
+                                  else _EMPTY, horizon, tr.planned_samples(records, 0))
+    ca_d, ca_lost = tr.link_trace(ca_sent, plog["arrivals"], horizon,
+                                  tr.planned_samples(records, 1))
     sent_full = {name: np.resize(np.append(s, np.zeros(horizon, bool))[:horizon], horizon)
                  for name, s in (("sc", plog["sc_sent"]), ("ca", ca_sent))}
     trace_scn = tr.trace_scenario(rt_scn, {"sc": (sc_d, sc_lost, sent_full["sc"]),

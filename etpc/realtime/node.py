@@ -10,6 +10,7 @@ exclusively and renamed into place.
 from __future__ import annotations
 
 import contextlib
+import copy
 import gc
 import json
 import os
@@ -27,7 +28,7 @@ from .packets import REASONS
 __all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
            "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
            "drop_counts", "epoch_from_start", "realtime_priority", "no_gc_pauses",
-           "SampleBuffer"]
+           "SampleBuffer", "warm_up"]
 
 # Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
 # SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
@@ -100,6 +101,37 @@ def no_gc_pauses():
     finally:
         gc.enable()
         gc.unfreeze()
+
+
+def warm_up(parts, plant_sim=None) -> None:
+    """Run every compiled rule a node's sample loop calls once, before the clock starts.
+
+    The loop's rules are numba code loaded from its cache at their first call with a given
+    signature, which takes up to a good part of a second: paid at sample 0 it would silence the
+    node past the watchdog. The controller and the sensor trigger are reset afterwards (a copy
+    would not do: it loses the read-only flag of the plant's matrices, which is part of the
+    signature); links and plant are exercised on copies. Afterwards ``parts`` and ``plant_sim``
+    are as they were.
+
+    Parameters
+    ----------
+    parts : etpc.runner.RunParts
+    plant_sim : LinearPlant or compatible, optional
+        The plant node's plant.
+    """
+    for link in (parts.sc_link, parts.ca_link):
+        copy.deepcopy(link).send(0, None)
+    y, r = np.zeros(parts.plant.p), parts.signals.r[0]
+    parts.sensor_trigger.update(y)
+    parts.sensor_trigger.reset()
+    parts.controller.step(0, None, None, r)
+    parts.controller.step(1, 0, y, r, -1)
+    parts.controller.reset()
+    if plant_sim is not None:
+        sim = copy.deepcopy(plant_sim)
+        sim.output()
+        sim.advance(np.zeros(parts.plant.m), np.zeros(parts.plant.q))
+        sim.check(parts.divergence_bound)
 
 
 def _die_with_parent():

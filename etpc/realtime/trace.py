@@ -1,9 +1,10 @@
 """A real-time run as a sample-level run: its delay/loss trace, its log, its exact replay.
 
 Every receiver takes packets only at its sample instants, so each packet that arrived has a
-whole-sample delay: the sample its receiver used it at minus its timestamp. A packet that never
-reached its receiver (dropped by the shim's loss model, by the kernel, or still in flight at the
-end) is lost. :func:`trace_scenario` writes these as the ``trace`` delay and loss models of
+whole-sample delay: the sample its receiver used it at minus its timestamp. A packet the shim
+planned to deliver after the end keeps that delay (in flight, as an offline run has it); any
+other packet that never reached its receiver (dropped by the shim's loss model or by the
+kernel) is lost. :func:`trace_scenario` writes these as the ``trace`` delay and loss models of
 :mod:`etpc.network`, with the run's declared bounds kept, so that the offline loop sees exactly
 the packets each node saw, at the same samples. The replay then differs from the real-time run
 only where the real-time run did something no sample-level run does: the plant's watchdog
@@ -16,12 +17,11 @@ import copy
 
 import numpy as np
 
-from etpc.network import ReceiverBuffer
 from etpc.runner import links_from
-from etpc.simulate import SimResult, summarize
+from etpc.simulate import SimResult, result_of_log
 
-__all__ = ["realtime_scenario", "link_trace", "trace_scenario", "realtime_result",
-           "link_stats", "percentiles_us"]
+__all__ = ["realtime_scenario", "link_trace", "planned_samples", "trace_scenario",
+           "realtime_result", "link_stats", "percentiles_us"]
 
 
 def realtime_scenario(scn: dict, kind: str) -> dict:
@@ -41,7 +41,7 @@ def realtime_scenario(scn: dict, kind: str) -> dict:
     return out
 
 
-def link_trace(sent: np.ndarray, arrivals: np.ndarray, horizon: int):
+def link_trace(sent: np.ndarray, arrivals: np.ndarray, horizon: int, planned=None):
     """Per send instant: (delays, lost) of one link from its sender's and receiver's logs.
 
     Parameters
@@ -52,6 +52,11 @@ def link_trace(sent: np.ndarray, arrivals: np.ndarray, horizon: int):
         Receiver's accepted packets: timestamp, send time, receive time, sample used at.
     horizon : int
         Samples of the scenario.
+    planned : dict, optional
+        Timestamp -> the sample the shim planned its delivery for. A packet that never arrived
+        but was planned for ``horizon`` or later was still in flight at the end: it keeps that
+        delay and is not lost, as an offline run counts it. Every other packet that never
+        arrived is lost.
 
     Examples
     --------
@@ -59,16 +64,28 @@ def link_trace(sent: np.ndarray, arrivals: np.ndarray, horizon: int):
     ...                      np.array([[0, 0, 0, 2], [3, 0, 0, 4]]), 5)
     >>> d.tolist(), lost.tolist()
     ([2, 0, 0, 1, 0], [False, True, False, False, False])
+    >>> link_trace(np.array([True, True]), np.zeros((0, 4), int), 2, {1: 3})[1].tolist()
+    [True, False]
     """
     delays = np.zeros(horizon, dtype=np.int64)
     lost = np.zeros(horizon, dtype=bool)
     sent_at = np.flatnonzero(sent[:horizon])
     lost[sent_at] = True
+    for k, due in (planned or {}).items():
+        if 0 <= k < horizon and due >= horizon and lost[k]:
+            lost[k] = False
+            delays[k] = due - k
     for k, _, _, used in arrivals:
         if 0 <= k < horizon and lost[k]:
             lost[k] = False
             delays[k] = used - k
     return delays, lost
+
+
+def planned_samples(shim_records: np.ndarray, which: int) -> dict:
+    """Timestamp -> the sample the shim planned delivery for (−1: dropped), on link ``which``
+    (0: SC, 1: CA), from the shim's records (link, k, received, planned sample, ...)."""
+    return {int(r[1]): int(r[3]) for r in shim_records if r[0] == which}
 
 
 def _longest_run(lost_sent):
@@ -107,7 +124,8 @@ def realtime_result(parts, trace_scn, plant_log, ctrl_log, ca_sent,
 
     Samples the controller did not run (it died, or joined late) keep zeros and d = −1;
     ``ca_sent`` says which samples sent a control packet (from the shim's log when the
-    controller left no report). The links are those of the trace, fed the packets the nodes
+    controller left no report). Links, tallies and summary are those of
+    :func:`etpc.simulate.result_of_log`: the links of the trace, fed the packets the nodes
     actually sent.
     """
     plant = parts.plant
@@ -129,19 +147,7 @@ def realtime_result(parts, trace_scn, plant_log, ctrl_log, ca_sent,
             val[:n] = ctrl_log[key][:n]
         log[key] = val
     sc_link, ca_link = links_from(trace_scn)
-    buffers = ReceiverBuffer(), ReceiverBuffer()
-    for k in range(steps):
-        for link, buf, sent in zip((sc_link, ca_link), buffers, (log["sc_sent"], log["ca_sent"])):
-            if sent[k]:
-                link.send(k, None)
-            buf.receive(link.deliver(k), k)
-    for name, link in (("sc", sc_link), ("ca", ca_link)):
-        d = log[f"d_{name}"]
-        log[f"violation_{name}"] = link.bound_violations(log["k"], np.where(d >= 0, log["k"] - d,
-                                                                            -1))
-    result = SimResult(parts.kind, log, {}, sc_link, ca_link, parts.controller, stop_reason)
-    result.summary = summarize(result, plant.Ts)
-    return result
+    return result_of_log(parts.kind, log, sc_link, ca_link, parts.controller, stop_reason)
 
 
 def link_stats(sent, arrivals, shim_records, which, dropped) -> dict:
@@ -151,11 +157,10 @@ def link_stats(sent, arrivals, shim_records, which, dropped) -> dict:
     ``unaccounted``: sent, neither dropped by the shim nor used (kernel drops, or in flight at
     the end); ``malformed``: datagrams the receiver rejected, by reason.
     """
-    rec = shim_records[shim_records[:, 0] == which] if len(shim_records) else shim_records
-    planned = {int(r[1]): int(r[3]) for r in rec}
+    planned = planned_samples(shim_records, which)
     late = sum(1 for k, _, _, used in arrivals if planned.get(int(k), used) >= 0
                and used > planned.get(int(k), used))
-    lost = int(sum(1 for r in rec if r[3] < 0))
+    lost = sum(1 for due in planned.values() if due < 0)
     n_sent = int(np.sum(sent))
     return {"sent": n_sent, "delivered": int(len(arrivals)), "lost": lost, "late": int(late),
             "unaccounted": max(0, n_sent - int(len(arrivals)) - lost),
