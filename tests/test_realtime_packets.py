@@ -192,3 +192,28 @@ def test_beyond_loopback_with_a_key_is_allowed_to_start(tmp_path):
     (tmp_path / "key").write_bytes(KEY)
     res = _node("controller", "example1", "--peer", "192.0.2.1:9", "--key", str(tmp_path / "key"))
     assert res.returncode == 2 and "applied_inputs" in res.stderr
+
+
+def test_warm_up_leaves_the_run_as_it_was():
+    """The nodes load the compiled rules before sample 0; the run must not notice."""
+    from etpc.realtime.node import warm_up
+    from etpc.realtime.trace import realtime_scenario
+    from etpc.runner import build_run
+    from etpc.simulate import LinearPlant
+
+    scn = realtime_scenario(load_scenario("example2", [("run.duration", "1")]), "proposed")
+    warm, fresh = build_run(scn, "proposed"), build_run(scn, "proposed")
+    plant = LinearPlant(warm.plant, warm.x0)
+    warm_up(warm, plant)
+    assert np.array_equal(plant.state, warm.x0)
+    y = np.array([0.3])
+    for k in range(20):
+        (held_w, fired_w), (held_f, fired_f) = (p.sensor_trigger.update(y * k)
+                                                for p in (warm, fresh))
+        assert fired_w == fired_f and np.array_equal(held_w, held_f), k
+        T = None if k < 2 else k - 2
+        a = warm.controller.step(k, T, None if T is None else y, warm.signals.r[k], -1)
+        b = fresh.controller.step(k, T, None if T is None else y, fresh.signals.r[k], -1)
+        assert all(np.array_equal(u, v) for u, v in zip(a, b)), k
+    for link in ("sc_link", "ca_link"):
+        assert getattr(warm, link).packets == []
