@@ -217,3 +217,15 @@ def test_warm_up_leaves_the_run_as_it_was():
         assert all(np.array_equal(u, v) for u, v in zip(a, b)), k
     for link in ("sc_link", "ca_link"):
         assert getattr(warm, link).packets == []
+
+
+def test_nodes_leave_real_time_priority_for_their_teardown():
+    """Report writing and interpreter exit must not run at SCHED_FIFO (they starve the others)."""
+    code = ("import os; from etpc.realtime.node import realtime_priority, normal_priority; "
+            "got = realtime_priority(1); normal_priority(); "
+            "print(got, os.sched_getscheduler(0) == os.SCHED_OTHER)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, check=True).stdout.split()
+    if out[0] != "fifo":
+        pytest.skip("SCHED_FIFO not permitted here")
+    assert out[1] == "True"

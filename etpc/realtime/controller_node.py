@@ -36,6 +36,7 @@ from .node import (
     SampleBuffer,
     StopFlag,
     epoch_from_start,
+    normal_priority,
     send,
     write_report,
 )
@@ -64,6 +65,20 @@ def _handshake(cfg, validator, stop, counts):
     raise NodeError(f"controller node: stopped by {stop.reason} before the run started" if stop
                     else f"controller node: no start packet from the plant within "
                     f"{cfg.handshake_timeout:g} s")
+
+
+def _read(sock, validator, buf, plant_end):
+    """Offer every waiting sensor packet to ``buf``; returns the samples the plant ran, from
+    its stop packet (None before one arrived)."""
+    for data, t in drain(sock):
+        pkt = validator.check(data)
+        if pkt is None or pkt.kind == pk.START:
+            continue
+        if pkt.kind == pk.STOP:
+            plant_end = pkt.k if plant_end is None else min(plant_end, pkt.k)
+            continue
+        buf.offer(pkt, t)
+    return plant_end
 
 
 def run_controller_node(parts, cfg: NodeConfig) -> dict:
@@ -99,11 +114,18 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
            "compute_ns": np.zeros(steps, np.int64), "lateness_ns": np.zeros(steps, np.int64),
            "miss": np.zeros(steps, bool)}
     buf = SampleBuffer()
-    stop_reason = stopped_by = None
+    stop_reason = stopped_by = plant_end = None
     k_done = 0
     slot_ns = int(SLOT * clock.period_ns)
     first = max(0, math.ceil(clock.sample_of(time.monotonic_ns(), CONTROLLER_PHASE)))
     log["miss"][:first] = True          # joined late: those samples had no controller
+    # Read (and count) what arrives before the first sample, so that a backlog of datagrams
+    # (a flood during the start-up lead) is not all read within that sample's slot.
+    validator.window = (first - back, first + 1)
+    until = clock.at(first, CONTROLLER_PHASE) - clock.spin_ns - 2_000_000
+    while time.monotonic_ns() < until and not stop:
+        time.sleep(0.001)
+        plant_end = _read(sock, validator, buf, plant_end)
     for k in range(first, steps):
         if stop:
             stopped_by = f"{stop.reason} at sample {k}"
@@ -111,17 +133,11 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
         start = clock.at(k, CONTROLLER_PHASE)
         log["lateness_ns"][k] = clock.wait_until(start)
         validator.window = (k - back, k + 1)
-        ended = False
-        for data, t in drain(sock):
-            pkt = validator.check(data)
-            if pkt is None or pkt.kind == pk.START:
-                continue
-            if pkt.kind == pk.STOP:
-                ended = True
-                continue
-            buf.offer(pkt, t)
-        if ended and not buf.due(k):
-            stop_reason = f"the plant stopped the run at sample {k}"
+        plant_end = _read(sock, validator, buf, plant_end)
+        # Every sample the plant ran gets its control step, as offline, even when the stop
+        # packet overtook this node's last sample.
+        if plant_end is not None and k >= plant_end:
+            stop_reason = f"the plant stopped the run at sample {plant_end}"
             break
         buf.take(k)
         log["z_hat"][k] = controller.z_hat
@@ -144,6 +160,7 @@ def run_controller_node(parts, cfg: NodeConfig) -> dict:
         log["d_sc"][k] = -1 if pkt is None else k - pkt.k
         log["miss"][k] = time.monotonic_ns() - start > slot_ns
         k_done = k + 1
+    normal_priority()
     counts["sc_disorder"] = buf.disorder
     meta = {"role": "controller", "epoch_ns": epoch, "period_ns": clock.period_ns,
             "steps": k_done, "first": first, "stop_reason": stop_reason,

@@ -28,7 +28,7 @@ from .packets import REASONS
 __all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
            "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
            "drop_counts", "epoch_from_start", "realtime_priority", "no_gc_pauses",
-           "SampleBuffer", "warm_up"]
+           "SampleBuffer", "warm_up", "normal_priority"]
 
 # Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
 # SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
@@ -84,6 +84,18 @@ def realtime_priority(priority: int) -> str:
     except (OSError, ValueError):
         return "other"
     return "fifo"
+
+
+def normal_priority() -> None:
+    """Back to the default scheduler once the sample loop is over.
+
+    Writing the report and leaving the interpreter take a few hundred ms of CPU; at
+    ``SCHED_FIFO`` on a 2-core machine that work would starve the nodes still running (the shim
+    and controller serving the plant's last sample), delaying their packets by as much.
+    """
+    if hasattr(os, "sched_setscheduler") and os.sched_getscheduler(0) != os.SCHED_OTHER:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 @contextlib.contextmanager
@@ -222,10 +234,6 @@ class SampleBuffer:
 
     def offer(self, pkt, t_recv: int) -> None:
         self.pending.append((pkt, t_recv))
-
-    def due(self, k: int) -> bool:
-        """Whether a packet waits to be used at k."""
-        return any(pkt.k <= k for pkt, _ in self.pending)
 
     def take(self, k: int) -> None:
         """Use every pending packet with a timestamp up to k."""

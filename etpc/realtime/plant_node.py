@@ -37,6 +37,7 @@ from .node import (
     NodeConfig,
     SampleBuffer,
     StopFlag,
+    normal_priority,
     send,
     write_report,
 )
@@ -188,6 +189,7 @@ def run_plant_node(parts, plant_sim, cfg: NodeConfig, watchdog: float = 0.1) -> 
             break
     for _ in range(3):
         send(sock, peer, pk.encode(pk.STOP, k_done, time.monotonic_ns(), key=key), counts)
+    normal_priority()
     counts["ca_disorder"] = buf.disorder
     meta = {"role": "plant", "epoch_ns": epoch, "period_ns": clock.period_ns, "steps": k_done,
             "planned_steps": steps, "stop_reason": stop_reason,

@@ -27,7 +27,16 @@ import time
 import numpy as np
 
 from . import packets as pk
-from .node import CA_PHASE, SC_PHASE, NodeConfig, StopFlag, epoch_from_start, send, write_report
+from .node import (
+    CA_PHASE,
+    SC_PHASE,
+    NodeConfig,
+    StopFlag,
+    epoch_from_start,
+    normal_priority,
+    send,
+    write_report,
+)
 from .transport import SampleClock, drain, is_loopback
 
 __all__ = ["run_shim"]
@@ -66,7 +75,7 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
     records = []         # [link, k, recv_ns, planned_sample, planned_ns, released_ns]
     seq = 0
     last_from_controller = -1
-    stop_seen = False
+    stop_at = None       # when to leave after the plant's stop packet (ns)
     give_up = time.monotonic() + cfg.handshake_timeout
     while not stop:
         now = time.monotonic_ns()
@@ -76,7 +85,9 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
             if idx >= 0:
                 records[idx][5] = t
             counts["forwarded"] += 1
-        if stop_seen and not queue:
+        # After the plant's stop packet, listen one more sample: the controller's step at the
+        # plant's last sample comes after it, and its packets must be logged (in flight).
+        if stop_at is not None and not queue and now >= stop_at:
             break
         if clock is None:
             if time.monotonic() > give_up:
@@ -100,8 +111,8 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
             if pkt.kind == pk.START and clock is None:
                 clock = SampleClock(epoch_from_start(pkt, t, is_loopback(plant_addr[0])),
                                     plant.Ts, cfg.speed)
-            if pkt.kind == pk.STOP:
-                stop_seen = True
+            if pkt.kind == pk.STOP and stop_at is None:
+                stop_at = clock.at(pkt.k + 1) if clock is not None else t
             if pkt.kind in last_k:
                 if pkt.k <= last_k[pkt.kind]:      # a duplicate or replayed datagram
                     counts["out_of_order"] += 1
@@ -124,6 +135,7 @@ def run_shim(parts, cfg: NodeConfig, drop_all: bool = False) -> dict:
             records.append([which, pkt.k, t, fate.arrival, planned, -1])
             heapq.heappush(queue, (planned, seq, data, addr, len(records) - 1))
             seq += 1
+    normal_priority()
     meta = {"role": "shim", "epoch_ns": None if clock is None else clock.epoch_ns,
             "counts": counts,
             "scheduler": cfg.extra.get("scheduler", "other"), "dropped": validator.dropped,
