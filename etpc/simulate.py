@@ -187,7 +187,8 @@ def summary(kind, run, b, Ts, controller, stop_reason):
     }
 
 
-def result_of_log(kind, log, sc_link, ca_link, controller, stop_reason) -> SimResult:
+def result_of_log(kind: str, log: dict, sc_link, ca_link, controller,
+                  stop_reason: str | None) -> SimResult:
     """The :class:`SimResult` of a run whose samples ran outside the compiled loop (real time).
 
     Its summary comes from the same accumulators and link tallies as every offline run's:
@@ -210,6 +211,16 @@ def result_of_log(kind, log, sc_link, ca_link, controller, stop_reason) -> SimRe
     Returns
     -------
     SimResult
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> from etpc.runner import links_from, simulate_scenario
+    >>> scn = load_scenario("example2", [("run.duration", "2")])
+    >>> res = simulate_scenario(scn, "proposed")
+    >>> again = result_of_log("proposed", dict(res.log), *links_from(scn), res.controller, None)
+    >>> again.summary == res.summary
+    True
     """
     plant = controller.plant
     steps = len(log["k"])

@@ -84,7 +84,13 @@ def link_trace(sent: np.ndarray, arrivals: np.ndarray, horizon: int, planned=Non
 
 def planned_samples(shim_records: np.ndarray, which: int) -> dict:
     """Timestamp -> the sample the shim planned delivery for (−1: dropped), on link ``which``
-    (0: SC, 1: CA), from the shim's records (link, k, received, planned sample, ...)."""
+    (0: SC, 1: CA), from the shim's records (link, k, received, planned sample, ...).
+
+    Examples
+    --------
+    >>> planned_samples(np.array([[0, 3, 0, 5, 0, 0], [1, 3, 0, -1, 0, 0]]), 1)
+    {3: -1}
+    """
     return {int(r[1]): int(r[3]) for r in shim_records if r[0] == which}
 
 
