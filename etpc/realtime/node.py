@@ -10,6 +10,7 @@ exclusively and renamed into place.
 from __future__ import annotations
 
 import contextlib
+import copy
 import gc
 import json
 import os
@@ -27,7 +28,7 @@ from .packets import REASONS
 __all__ = ["NodeConfig", "StopFlag", "write_report", "read_report", "send", "LEAD_S",
            "HELLO_PERIOD_S", "SC_PHASE", "CONTROLLER_PHASE", "CA_PHASE", "SLOT",
            "drop_counts", "epoch_from_start", "realtime_priority", "no_gc_pauses",
-           "SampleBuffer"]
+           "SampleBuffer", "warm_up", "normal_priority"]
 
 # Phases inside a sample period: the plant works at 0, the shim releases sensor packets at
 # SC_PHASE, the controller steps at CONTROLLER_PHASE and the shim releases control packets at
@@ -85,6 +86,18 @@ def realtime_priority(priority: int) -> str:
     return "fifo"
 
 
+def normal_priority() -> None:
+    """Back to the default scheduler once the sample loop is over.
+
+    Writing the report and leaving the interpreter take a few hundred ms of CPU; at
+    ``SCHED_FIFO`` on a 2-core machine that work would starve the nodes still running (the shim
+    and controller serving the plant's last sample), delaying their packets by as much.
+    """
+    if hasattr(os, "sched_setscheduler") and os.sched_getscheduler(0) != os.SCHED_OTHER:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 @contextlib.contextmanager
 def no_gc_pauses():
     """Collect once, then keep the cyclic garbage collector out of the sample loop.
@@ -100,6 +113,37 @@ def no_gc_pauses():
     finally:
         gc.enable()
         gc.unfreeze()
+
+
+def warm_up(parts, plant_sim=None) -> None:
+    """Run every compiled rule a node's sample loop calls once, before the clock starts.
+
+    The loop's rules are numba code loaded from its cache at their first call with a given
+    signature, which takes up to a good part of a second: paid at sample 0 it would silence the
+    node past the watchdog. The controller and the sensor trigger are reset afterwards (a copy
+    would not do: it loses the read-only flag of the plant's matrices, which is part of the
+    signature); links and plant are exercised on copies. Afterwards ``parts`` and ``plant_sim``
+    are as they were.
+
+    Parameters
+    ----------
+    parts : etpc.runner.RunParts
+    plant_sim : LinearPlant or compatible, optional
+        The plant node's plant.
+    """
+    for link in (parts.sc_link, parts.ca_link):
+        copy.deepcopy(link).send(0, None)
+    y, r = np.zeros(parts.plant.p), parts.signals.r[0]
+    parts.sensor_trigger.update(y)
+    parts.sensor_trigger.reset()
+    parts.controller.step(0, None, None, r)
+    parts.controller.step(1, 0, y, r, -1)
+    parts.controller.reset()
+    if plant_sim is not None:
+        sim = copy.deepcopy(plant_sim)
+        sim.output()
+        sim.advance(np.zeros(parts.plant.m), np.zeros(parts.plant.q))
+        sim.check(parts.divergence_bound)
 
 
 def _die_with_parent():
@@ -190,10 +234,6 @@ class SampleBuffer:
 
     def offer(self, pkt, t_recv: int) -> None:
         self.pending.append((pkt, t_recv))
-
-    def due(self, k: int) -> bool:
-        """Whether a packet waits to be used at k."""
-        return any(pkt.k <= k for pkt, _ in self.pending)
 
     def take(self, k: int) -> None:
         """Use every pending packet with a timestamp up to k."""
