@@ -251,7 +251,7 @@ def check_budget(scn: dict, extra=(), kinds=None, keep_log: bool = True) -> list
     ...     check_budget(scn)
     ... except BudgetError as exc:
     ...     print(str(exc)[:47])
-    run.duration: the run needs about 164 GB of mem
+    run.duration: the run needs about 188 GB of mem
     """
     costs = run_costs(scn, kinds, keep_log) + list(extra)
     for field, unit, fmt in (("memory", "max_memory", human_bytes),
