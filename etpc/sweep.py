@@ -41,7 +41,7 @@ __all__ = ["SUMMARY_KEYS", "STAT_KEYS", "STATS", "ENGINES", "parse_grid", "Sweep
            "run_task", "row_columns", "run_sweep", "summarize_rows", "summary_columns",
            "summary_table", "SweepError", "testbed_simulator", "testbed_batch_simulator"]
 
-#: The fields of ``etpc simulate --json`` for one kind (:func:`etpc.simulate.summarize`, then
+#: The fields of ``etpc simulate --json`` for one kind (:func:`etpc.simulate.summary`, then
 #: ``paper_k_w``, which the CLI adds when the scenario gives it); the rows' result columns.
 SUMMARY_KEYS = ("steps", "duration", "sc_rate", "ca_rate", "sc_transmissions",
                 "ca_transmissions", "iae", "steady_state_error", "max_abs_error", "stable",

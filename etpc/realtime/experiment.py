@@ -256,7 +256,8 @@ def cmd_realtime(args, scn: dict, engine, plant: str = "testbed", check=None) ->
         run = run_realtime(scn, kind, out_dir, engine, plant, speed)
     except RuntimeError as exc:
         raise CliError(str(exc)) from None
-    write_log_csv(out_dir / "log-realtime.csv", run.result.log, LOG_COLUMNS)
+    from etpc.io.figures import column_units
+    write_log_csv(out_dir / "log-realtime.csv", run.result.log, LOG_COLUMNS, column_units(scn))
     _write_json(out_dir / "summary.json", run.result.summary)
     if getattr(args, "mcap", None):
         _record(args.mcap, rt_scn, kind, run, speed)
