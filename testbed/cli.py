@@ -271,6 +271,8 @@ def cmd_testbed(args):
 
 
 def _cmd_identify(args):
+    from etpc.cli import check_run_budget
+
     from .identify import identify
     from .model import TestbedError
     for name in ("log", "video", "snapshot", "out", "mcap", "plot"):
@@ -278,6 +280,8 @@ def _cmd_identify(args):
             raise CliError(f"testbed identify: --{name} does not apply to identification")
     args.scenario = IDENTIFY_SCENARIO
     scn = scenario_from_args(args)
+    _check_models([(None, scn, None)])
+    check_run_budget(scn, testbed_costs([(None, scn, None)]), kinds=["delayfree"])
     try:
         res = identify(scn)
     except TestbedError as exc:

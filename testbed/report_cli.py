@@ -91,8 +91,14 @@ def cmd_report(args):
     """Print the summaries of recordings, each labelled from its own metadata; ``--plot``
     draws them in the paper's layout."""
     from etpc.cli import CliError, print_json, runs_json, summary_table
+    from etpc.io.outputs import OutputError, check_output_file
     from etpc.io.recording import read_recording
 
+    if args.plot:               # before any file is read: a bad path costs nothing
+        try:
+            check_output_file(args.plot, "--plot")
+        except OutputError as exc:
+            raise CliError(str(exc)) from None
     recordings = []
     for path in args.files:
         try:
@@ -136,9 +142,16 @@ def cmd_report(args):
 def cmd_figures(args):
     """Regenerate the paper's figures and tables into ``--out``."""
     from etpc.cli import CliError, parse_overrides, print_json
+    from etpc.io.outputs import OutputError, check_output_folder
     from etpc.scenario import ScenarioError
 
     from .paper_figures import make_figures
+    try:
+        check_output_folder(args.out, "--out")
+    except OutputError as exc:
+        raise CliError(str(exc)) from None
+    if args.testbed:            # Figs. 9-10 need MuJoCo: say so before Figs. 4-7 are written
+        import mujoco  # noqa: F401
     try:
         result = make_figures(args.out, parse_overrides(args.overrides), args.quiet,
                               include_testbed=args.testbed, dpi=args.dpi)

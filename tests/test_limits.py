@@ -63,11 +63,15 @@ REFUSED = [
     (["sweep", "example1", "--seeds", "1", "--workers", "0", "--out", "file.txt"], "--out"),
     (["design", "ccl", "example1", "--out", "/nonexistent/d.toml"], "--out"),
     (["testbed", "experiment1", "--mcap", "/proc/x.mcap", "--out", "o"], "--mcap"),
+    (["report", "missing.mcap", "--plot", "/nonexistent/p.png"], "--plot"),
+    (["figures", "--out", "file.txt", "--no-testbed"], "--out"),
     # group 5: unbounded work
     (["testbed", "experiment1", "--set", "testbed.physics_timestep=1e-9", "--out", "o"],
      "testbed.physics_timestep"),
     (["sweep", "experiment1", "--testbed", "--seeds", "1", "--workers", "0", "--out", "s",
       "--set", "testbed.physics_timestep=1e-9"], "testbed.physics_timestep"),
+    (["testbed", "identify", "--set", "testbed.physics_timestep=1e-9"],
+     "testbed.physics_timestep"),
 ]
 
 
