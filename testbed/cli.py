@@ -216,6 +216,9 @@ class _SummaryWriter:
 class _RunSaver:
     writer: _SummaryWriter
     label: str
+    # reads the finished result only (the run keeps its log: keep_log), so the compiled
+    # test-bed loop need not stop for it every sample
+    needs_log = False
 
     def on_sample(self, k, log):
         pass

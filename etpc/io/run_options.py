@@ -147,6 +147,10 @@ class LogObserver:
         The run's validated scenario (for the units in the header).
     """
 
+    # writes the finished result's log; the command runs with keep_log, so the loop need not
+    # stop for it every sample
+    needs_log = False
+
     def __init__(self, path, scenario):
         self.path = Path(path)
         self.scenario = scenario
