@@ -412,9 +412,3 @@ class Link:
         last = int(sends[upto - 1]) if upto else -1
         return bool(kn.violates(int(k), -1 if timestamp is None else int(timestamp), h1, h2,
                                 last))
-
-    def bound_violations(self, steps, timestamps):
-        """:meth:`bound_violated` at many instants (``timestamps``: −1 before the first
-        packet), as a bool array."""
-        return np.array([self.bound_violated(int(k), None if t < 0 else int(t))
-                         for k, t in zip(steps, timestamps)], dtype=bool)
