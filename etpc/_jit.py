@@ -35,9 +35,15 @@ def jit(fn, **options):
 
     Compiled without numba's reference counting (``_nrt=False``): the rules only index arrays
     they are given (no allocation, no array returned), and reference counting the arrays of
-    the state tuples cost about half of each sample.
+    the state tuples cost about half of each sample. ``forceinline`` lets LLVM inline every
+    rule into its caller: the rules take the state tuples by value, and copying them into
+    each call cost half of what was left (Example 2, batch 1000: 1070 -> 480 ns per sample).
+    ``error_model="numpy"`` drops the ZeroDivisionError branch of every ring index ``k % n``
+    (each n is at least 1 by construction). Neither changes a result: both were checked
+    bit-identical on ``etpc simulate`` and ``etpc testbed``.
     """
-    return _numba().njit(cache=True, _nrt=False, **options)(fn)
+    return _numba().njit(cache=True, _nrt=False, forceinline=True, error_model="numpy",
+                         **options)(fn)
 
 
 def inner(fn):
