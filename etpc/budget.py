@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .network import BLOCK
+
 __all__ = ["Cost", "BudgetError", "run_costs", "check_budget", "link_h2", "human_bytes",
            "human_seconds", "SAMPLE_SECONDS", "PACKET_BYTES", "register_engine_costs",
            "engine_costs"]
@@ -193,15 +195,16 @@ def run_costs(scn: dict, kinds=None, keep_log: bool = True) -> list[Cost]:
     n, m, nz = d["n"], d["m"], d["n"] + d["r"]
     floats = 4 + 2 * d["ps"] + d["p"] + 3 * m + d["q"] + nz + n + d["ps"] + 3 * d["q"] + 8
     per_sample = 8 * floats + 4 + 2 * PACKET_BYTES
-    # drawn up front whether or not the log is kept: each link's delay and loss per send
-    # instant, and the reference and disturbance signals (measured: 75 B/sample, example2)
+    # each link's delay and loss per send instant, and the reference and disturbance signals
+    # (measured: 75 B/sample, example2): held whole with the log, else one block at a time
     drawn = 8 * (4 + 2 * d["ps"] + 2 * d["q"]) + 16
+    held = steps if keep_log else min(steps, BLOCK)
     h2 = {name: link_h2(scn, name) for name in ("sc", "ca")}
     for h, key in h2.values():
         _power_check(d["A"], h, key)
     costs = []
     for kind in kinds:
-        costs.append(Cost("run.duration", (drawn + (per_sample if keep_log else 0.0)) * steps,
+        costs.append(Cost("run.duration", drawn * held + (per_sample * steps if keep_log else 0),
                           steps * SAMPLE_SECONDS, f"{steps:.3g} samples"))
         if kind == "delayfree" or kind == "nocomp":
             continue

@@ -9,11 +9,11 @@ for bit. Every instance b of a batch is advanced by the same code on its own row
 reads across rows: a member's result does not depend on the other members.
 
 :func:`sample` is the order of events of one sample (:mod:`etpc.simulate`), top to bottom.
-State lives in named tuples of arrays (built by :mod:`etpc.loop`), row b for instance b:
+State lives in named tuples of arrays (built by :mod:`etpc.kernel_state`), row b for instance b:
 
 * ``Ctrl`` (constants of one controller) and ``CtrlState`` (ẑ, the held u, the input ring);
 * ``Sensor`` (σ_y, Ω_y) and ``SensorState`` (the held y);
-* ``LinkState``: per-send-instant delays and loss draws (drawn up front from the seed), the
+* ``LinkState``: per-send-instant delays and loss draws (from the seed, a block at a time), the
   packets in flight (one slot per send instant of the last ``max delay + 1``), the receiver's
   buffer, and the tallies (sent, lost, disorder, bound violations);
 * ``Log`` (per-sample arrays, or length 0 when nobody asked for them) and ``Acc`` (summary
@@ -104,15 +104,17 @@ def violates(k, T, h1, h2, last_send_by):
 
 @inner
 def link_send(lk, b, k, payload):
-    """Send ``payload`` with timestamp k on instance b's link; True when the packet is lost."""
-    lost = loss_capped(lk.loss[b, k], lk.run_losses[b], lk.cap)
+    """Send ``payload`` with timestamp k on instance b's link; True when the packet is lost.
+    The draws of k are at ``k mod`` their length: a run streamed block by block holds one."""
+    drawn = k % lk.delays.shape[1]
+    lost = loss_capped(lk.loss[b, drawn], lk.run_losses[b], lk.cap)
     lk.run_losses[b] = lk.run_losses[b] + 1 if lost else 0
     slot = k % lk.stamp.shape[1]
     lk.stamp[b, slot] = k
     if lost:
         lk.arrival[b, slot] = -1
     else:
-        arrival = k + lk.delays[b, k]
+        arrival = k + lk.delays[b, drawn]
         lk.arrival[b, slot] = arrival
         lk.due[b, arrival % lk.due.shape[1]] += 1  # packets due at that instant
     _copy(lk.payload[b, slot], payload)
@@ -383,8 +385,10 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
                scratch):
     """Samples k0..k1−1 of every instance on the linear plant (1): output, events 2-5, then
     x_{k+1} = A x_k + B ū_k + F w_k (event 6) and the divergence check (stop codes 1: not
-    finite, 2: |x| > ``bound``). ``scratch``: 3 rows of at least max(p, p_s, n) numbers."""
+    finite, 2: |x| > ``bound``). ``scratch``: 3 rows of at least max(p, p_s, n) numbers.
+    ``w`` and ``ref`` hold sample k at row ``k mod`` their length, like the links' draws."""
     n = x.shape[1]
+    span = ref.shape[0]
     y = scratch[0, :C.shape[0]]
     y_s = scratch[1, :Cs.shape[0]]
     nxt = scratch[2, :n]
@@ -393,13 +397,14 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
             continue
         xb = x[b]
         for k in range(k0, k1):
+            row = k % span
             _product(C, xb, y)
             _product(Cs, xb, y_s)
             if lg.x.shape[1]:
                 _copy(lg.x[b, k], xb)
-            sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[k])
+            sample(c, cs, sen, ss, sc, ca, lg, b, k, y, ref[row])
             u_applied = ca.held[b]
-            accumulate(acc, lg, b, k, y_s, ref[k])
+            accumulate(acc, lg, b, k, y_s, ref[row])
             for i in range(n):
                 v = 0.0
                 for j in range(n):
@@ -407,7 +412,7 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
                 for j in range(u_applied.shape[0]):
                     v += B[i, j] * u_applied[j]
                 for j in range(w.shape[2]):
-                    v += F[i, j] * w[b, k, j]
+                    v += F[i, j] * w[b, row, j]
                 nxt[i] = v
             _copy(xb, nxt)
             square = 0.0

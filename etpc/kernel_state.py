@@ -1,7 +1,8 @@
 """The arrays the compiled loop works on (:mod:`etpc.kernel`), built from the public objects.
 
-Everything random is drawn here, up front, with numpy from the links' seeds (delays and losses
-per send instant); the compiled code is then deterministic. Each builder takes the objects of
+Everything random is drawn here with numpy from the links' seeds (delays and losses per send
+instant, a block at a time: :meth:`etpc.network.Link.blocks`); the compiled code is then
+deterministic. Each builder takes the objects of
 B instances and returns one named tuple whose arrays have the instance as leading axis.
 """
 
@@ -12,7 +13,8 @@ import numpy as np
 from ._jit import kernel as kn
 
 __all__ = ["ctrl_consts", "ctrl_state", "sensor_consts", "sensor_state", "link_state",
-           "log_arrays", "accumulators", "log_dict", "summary_fields", "STOP_REASONS"]
+           "draw_streams", "next_draws", "log_arrays", "accumulators", "log_dict",
+           "summary_fields", "STOP_REASONS"]
 
 #: Messages of the stop codes of :func:`etpc.kernel.run_linear`.
 STOP_REASONS = {1: "plant state is not finite", 2: "plant state left the divergence bound {:g}"}
@@ -51,14 +53,18 @@ def sensor_state(batch, p):
     return kn.SensorState(np.zeros((batch, p)), np.ones(batch, bool), np.zeros((batch, p + 1)))
 
 
-def link_state(links, steps, dim, keep=False):
-    """:class:`~etpc.kernel.LinkState` of B :class:`~etpc.network.Link` s (same bounds and cap)
-    for a run of ``steps`` samples carrying payloads of ``dim`` numbers."""
+def link_state(links, steps, dim, keep=False, span=None):
+    """:class:`~etpc.kernel.LinkState` of B :class:`~etpc.network.Link` s (same bounds, cap
+    and block) for a run of ``steps`` samples carrying payloads of ``dim`` numbers.
+
+    The draws of the first ``span`` send instants (default ``steps``) are in place; a run
+    longer than ``span`` moves on with :func:`next_draws`."""
     batch = len(links)
     first = links[0]
-    delays = np.array([lk.draws(steps)[0] for lk in links], dtype=np.int64).reshape(batch, steps)
-    loss = np.array([lk.draws(steps)[1] for lk in links], dtype=bool).reshape(batch, steps)
-    ring = int(delays.max(initial=0)) + 1
+    span = steps if span is None else span
+    delays = np.array([lk.draws(span)[0] for lk in links], dtype=np.int64).reshape(batch, span)
+    loss = np.array([lk.draws(span)[1] for lk in links], dtype=bool).reshape(batch, span)
+    ring = max(lk.max_delay for lk in links) + 1
     h1, h2 = (int(h) for h in first.bounds)
     n_keep = steps if keep else 0
     return kn.LinkState(delays, loss, int(first.max_consecutive_losses), h1, h2,
@@ -70,6 +76,21 @@ def link_state(links, steps, dim, keep=False):
                         np.zeros((batch, 4), np.int64), np.zeros((batch, n_keep), bool),
                         np.zeros((batch, n_keep), bool), np.zeros((batch, n_keep), bool),
                         np.full((batch, n_keep), -1, np.int64))
+
+
+def draw_streams(links):
+    """Iterators over the blocks of draws of each link after its first (see :func:`next_draws`)."""
+    streams = [lk.blocks() for lk in links]
+    for stream in streams:
+        next(stream)
+    return streams
+
+
+def next_draws(lk, streams):
+    """Put the next block of each link's draws in ``lk`` (a :class:`~etpc.kernel.LinkState`
+    whose span is the links' block)."""
+    for b, stream in enumerate(streams):
+        lk.delays[b], lk.loss[b] = next(stream)
 
 
 def log_arrays(batch, steps, plant, n_state, keep):

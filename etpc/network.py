@@ -43,6 +43,16 @@ __all__ = [
 ]
 
 
+#: Send instants drawn at a time (at most): a link's realisation is drawn block after block, so
+#: a run that keeps only its summary holds one block of draws whatever its duration.
+BLOCK = 1 << 16
+
+
+def _cycle(values, start, count):
+    """Entries start..start+count−1 of ``values`` repeated without end."""
+    return values[(start + np.arange(count)) % len(values)]
+
+
 @dataclass(frozen=True)
 class ConstantDelay:
     """Every packet takes ``value`` samples."""
@@ -56,7 +66,7 @@ class ConstantDelay:
     def bounds(self):
         return self.value, self.value
 
-    def sample(self, rng, horizon):
+    def sample(self, rng, horizon, start=0):
         return np.full(horizon, self.value, dtype=np.int64)
 
 
@@ -64,7 +74,8 @@ class ConstantDelay:
 class UniformDelay:
     """Delays drawn uniformly from the integers low..high (both included).
 
-    A new delay is drawn every ``hold`` send instants (default 1: independent per packet).
+    A new delay is drawn every ``hold`` send instants (default 1: independent per packet),
+    counted from the start of each block of draws (:data:`BLOCK` send instants).
     Independent per-packet delays reorder packets so often that the newest-wins buffer sees
     mostly short delays; ``hold > 1`` models a route whose delay varies slowly.
     """
@@ -84,7 +95,7 @@ class UniformDelay:
     def bounds(self):
         return self.low, self.high
 
-    def sample(self, rng, horizon):
+    def sample(self, rng, horizon, start=0):
         draws = rng.integers(self.low, self.high + 1, size=-(-horizon // self.hold),
                              dtype=np.int64)
         return draws[np.arange(horizon) // self.hold]  # a hold past the run costs nothing
@@ -106,15 +117,15 @@ class TraceDelay:
     def bounds(self):
         return min(self.values), max(self.values)
 
-    def sample(self, rng, horizon):
-        return np.resize(np.asarray(self.values, dtype=np.int64), horizon)
+    def sample(self, rng, horizon, start=0):
+        return _cycle(np.asarray(self.values, dtype=np.int64), start, horizon)
 
 
 @dataclass(frozen=True)
 class NoLoss:
     """No packet is lost."""
 
-    def sample(self, rng, horizon):
+    def sample(self, rng, horizon, start=0):
         return np.zeros(horizon, dtype=bool)
 
 
@@ -127,13 +138,14 @@ class BernoulliLoss:
     def __post_init__(self):
         checks.probability(self.p, "loss.p")
 
-    def sample(self, rng, horizon):
+    def sample(self, rng, horizon, start=0):
         return rng.random(horizon) < self.p
 
 
 @dataclass(frozen=True)
 class GilbertElliottLoss:
-    """Two-state Markov (Gilbert-Elliott) bursts, one transition per sample.
+    """Two-state Markov (Gilbert-Elliott) bursts, one transition per sample, starting good
+    at each block of draws (:data:`BLOCK` send instants).
 
     Parameters
     ----------
@@ -152,7 +164,7 @@ class GilbertElliottLoss:
         for name in ("p_good_bad", "p_bad_good", "loss_good", "loss_bad"):
             checks.probability(getattr(self, name), f"loss.{name}")
 
-    def sample(self, rng, horizon):
+    def sample(self, rng, horizon, start=0):
         flips = rng.random(horizon)
         draws = rng.random(horizon)
         lost = np.empty(horizon, dtype=bool)
@@ -173,8 +185,8 @@ class TraceLoss:
         if len(self.lost) == 0 or not all(isinstance(v, (bool, np.bool_)) for v in self.lost):
             raise ValueError("loss.lost: expected a non-empty list of true/false")
 
-    def sample(self, rng, horizon):
-        return np.resize(np.asarray(self.lost, dtype=bool), horizon)
+    def sample(self, rng, horizon, start=0):
+        return _cycle(np.asarray(self.lost, dtype=bool), start, horizon)
 
 
 DELAY_MODELS = {"constant": (ConstantDelay, ("value",), ()),
@@ -309,8 +321,8 @@ class Link:
     max_consecutive_losses : int
         Hard cap N (5): after N consecutive lost packets the next one gets through.
     horizon : int, optional
-        Send instants drawn at a time (the run length is a good choice); more are drawn from
-        the same generator when a later instant is used.
+        The run length: send instants are drawn ``block = min(horizon, BLOCK)`` at a time
+        (1024 when not given), block after block from one generator (:meth:`blocks`).
     seed : int | numpy.random.SeedSequence
         Randomness for this link only.
     bounds : (int, int), optional
@@ -345,24 +357,42 @@ class Link:
         except ValueError as exc:
             raise ValueError(f"network.{name}.{exc}") from None
         self._models = (delay, loss)
+        self._seed = seed
+        self.block = 1024 if horizon is None else min(max(int(horizon), 1), BLOCK)
         self._rng = np.random.default_rng(seed)
-        self._block = 1024 if horizon is None else max(int(horizon), 1)
         self.delays = np.zeros(0, dtype=np.int64)
         self.loss_draws = np.zeros(0, dtype=bool)
-        self._extend(self._block)
+        self._extend(self.block)
         self.packets: list[Packet] = []
         self._send_steps: list[int] = []
         self._in_flight: dict[int, list[Packet]] = {}
         self._run_of_losses = 0
 
-    def _extend(self, count):
-        """Draw blocks of send instants until ``count`` are drawn (delays first, then losses,
-        per block: a link drawn for its run length sees one block)."""
+    @property
+    def max_delay(self):
+        """The longest transmission delay the delay model can draw (samples)."""
+        return int(self._models[0].bounds[1])
+
+    def blocks(self):
+        """The link's draws, block after block: (delays, loss draws) of ``block`` send
+        instants each (delays first, then losses, per block), from a new generator on the
+        link's seed, so every iterator sees the same realisation."""
+        rng = np.random.default_rng(self._seed)
+        start = 0
+        while True:
+            yield self._draw(rng, start)
+            start += self.block
+
+    def _draw(self, rng, start):
         delay, loss = self._models
+        return delay.sample(rng, self.block, start), loss.sample(rng, self.block, start)
+
+    def _extend(self, count):
+        """Draw blocks of send instants until ``count`` are drawn."""
         while len(self.delays) < count:
-            self.delays = np.concatenate([self.delays, delay.sample(self._rng, self._block)])
-            self.loss_draws = np.concatenate([self.loss_draws,
-                                              loss.sample(self._rng, self._block)])
+            delays, loss = self._draw(self._rng, len(self.delays))
+            self.delays = np.concatenate([self.delays, delays])
+            self.loss_draws = np.concatenate([self.loss_draws, loss])
 
     def draws(self, steps):
         """(delays, loss draws) of the first ``steps`` send instants, drawn now if needed."""

@@ -85,31 +85,43 @@ def _piecewise(steps_spec, t, dim, name):
 
 
 def signals_from(scn, plant):
-    """Reference r_k, known disturbance ω_k and unknown ω_{u,k} over the run."""
-    steps = steps_of(scn)
-    t = np.arange(steps) * plant.Ts
+    """Reference r_k, known disturbance ω_k and unknown ω_{u,k} over the run, made a window at
+    a time (:meth:`Signals.streamed`); their sizes are checked here, before any run."""
     ref = scn["reference"]
     scale = np.pi / 180 if ref["units"] == "deg" else 1.0
-    if ref["kind"] == "constant":
-        r = _piecewise([[0.0, ref["value"]]], t, plant.ps, "reference.value")
-    elif ref["kind"] == "steps":
-        r = _piecewise(ref["steps"], t, plant.ps, "reference.steps")
-    else:
-        phase = np.mod(t, ref["period"]) < ref["period"] / 2
-        r = np.where(phase, ref["amplitude"], -ref["amplitude"])[:, None] * np.ones(plant.ps)
-    omega = _piecewise(scn["disturbance"]["steps"], t, plant.q, "disturbance.steps")
-    return Signals(r * scale, omega, unknown_disturbance(scn, plant))
+
+    def window(k0, k1):
+        t = np.arange(k0, k1) * plant.Ts
+        if ref["kind"] == "constant":
+            r = _piecewise([[0.0, ref["value"]]], t, plant.ps, "reference.value")
+        elif ref["kind"] == "steps":
+            r = _piecewise(ref["steps"], t, plant.ps, "reference.steps")
+        else:
+            phase = np.mod(t, ref["period"]) < ref["period"] / 2
+            r = np.where(phase, ref["amplitude"], -ref["amplitude"])[:, None] * np.ones(plant.ps)
+        omega = _piecewise(scn["disturbance"]["steps"], t, plant.q, "disturbance.steps")
+        return r * scale, omega, unknown_disturbance(scn, plant, k0, k1)
+
+    window(0, 1)
+    return Signals.streamed(steps_of(scn), window)
 
 
-def unknown_disturbance(scn, plant):
-    """ω_{u,k} over the run: uniform in ±``unknown_amplitude``, held ``unknown_hold`` samples,
-    drawn from the disturbance child seed of ``run.seed``."""
-    steps = steps_of(scn)
+def unknown_disturbance(scn, plant, k0=0, k1=None):
+    """ω_{u,k} of samples k0..k1−1 (default: the whole run): uniform in ±``unknown_amplitude``,
+    held ``unknown_hold`` samples, drawn from the disturbance child seed of ``run.seed``.
+
+    The j-th held value is the j-th row of uniform draws from that seed's PCG64 stream, which
+    a window reaches by ``advance`` (one 64-bit output per number): every window of a run
+    gives the rows of the whole, bit for bit.
+    """
+    k1 = steps_of(scn) if k1 is None else k1
     dist = scn["disturbance"]
-    rng = np.random.default_rng(_seeds(scn)[2])
     hold = dist["unknown_hold"]
-    draws = rng.uniform(-1, 1, size=(-(-steps // hold), plant.q)) * dist["unknown_amplitude"]
-    return draws[np.arange(steps) // hold]  # a hold past the run costs nothing
+    first, end = k0 // hold, -(-k1 // hold)
+    stream = np.random.PCG64(_seeds(scn)[2])
+    stream.advance(first * plant.q)
+    draws = np.random.Generator(stream).uniform(-1, 1, size=(end - first, plant.q))
+    return (draws * dist["unknown_amplitude"])[np.arange(k0, k1) // hold - first]
 
 
 @dataclass

@@ -69,11 +69,10 @@ class LinearPlant:
         return ks.STOP_REASONS[1 if not np.isfinite(square) else 2].format(bound)
 
 
-@dataclass
 class Signals:
-    """Exogenous signals over the run, one row per sample.
+    """Exogenous signals over the run, one row per sample: given whole, or by window.
 
-    Attributes
+    Parameters
     ----------
     r : ndarray (N, p_s)
         Set-point for y_s.
@@ -81,15 +80,54 @@ class Signals:
         Disturbance component with known dynamics (the exosystem's output ω_k).
     omega_u : ndarray (N, q)
         Unknown bounded component ω_{u,k}.
+
+    A run that keeps only its summary reads the signals a window at a time
+    (:meth:`window`), so signals made by :meth:`streamed` are never held whole unless one of
+    ``r``, ``omega``, ``omega_u`` is read.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sig = Signals.streamed(4, lambda k0, k1: (np.arange(k0, k1)[:, None] * 1.0,) * 3)
+    >>> sig.steps, sig.window(2, 4)[0].ravel().tolist(), sig.r.ravel().tolist()
+    (4, [2.0, 3.0], [0.0, 1.0, 2.0, 3.0])
     """
 
-    r: np.ndarray
-    omega: np.ndarray
-    omega_u: np.ndarray
+    def __init__(self, r, omega, omega_u):
+        self._whole = (r, omega, omega_u)
+        self.steps = len(r)
+        self._window = None
+
+    @classmethod
+    def streamed(cls, steps, window):
+        """Signals of ``steps`` samples made on demand: ``window(k0, k1)`` returns
+        (r, omega, omega_u) of samples k0..k1−1 (the same rows whatever the windows)."""
+        out = cls.__new__(cls)
+        out.steps, out._window, out._whole = int(steps), window, None
+        return out
+
+    def window(self, k0, k1):
+        """(r, omega, omega_u) of samples k0..k1−1."""
+        if self._window is None:
+            return tuple(a[k0:k1] for a in self._whole)
+        return self._window(k0, k1)
+
+    def _all(self):
+        if self._whole is None:
+            self._whole = self._window(0, self.steps)
+        return self._whole
 
     @property
-    def steps(self):
-        return len(self.r)
+    def r(self):
+        return self._all()[0]
+
+    @property
+    def omega(self):
+        return self._all()[1]
+
+    @property
+    def omega_u(self):
+        return self._all()[2]
 
 
 @dataclass(frozen=True)
@@ -138,17 +176,18 @@ class _Run:
 
 
 def prepare_run(controller, sensor_trigger, sc_links, ca_links, steps, n_state, keep_log,
-                ctrl_state=None):
+                ctrl_state=None, span=None):
     """The kernel's tuples for B = ``len(sc_links)`` instances of ``controller`` (a fresh state
-    unless ``ctrl_state`` is given), for plants with ``n_state`` states."""
+    unless ``ctrl_state`` is given), for plants with ``n_state`` states; the links' draws of
+    the first ``span`` samples (default: all) are in place."""
     plant = controller.plant
     batch = len(sc_links)
     tail = max(1, int(round(SETTLE_WINDOW / plant.Ts)))
     return _Run(controller.consts,
                 ks.ctrl_state(controller, batch) if ctrl_state is None else ctrl_state,
                 ks.sensor_consts(sensor_trigger), ks.sensor_state(batch, plant.p),
-                ks.link_state(sc_links, steps, plant.p + 1, keep_log),
-                ks.link_state(ca_links, steps, plant.m, keep_log),
+                ks.link_state(sc_links, steps, plant.p + 1, keep_log, span),
+                ks.link_state(ca_links, steps, plant.m, keep_log, span),
                 ks.log_arrays(batch, steps, plant, n_state, keep_log),
                 ks.accumulators(batch, tail))
 
@@ -370,10 +409,14 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     linear = type(plant_sim) is LinearPlant  # a subclass may override output or advance
     n_state = plant.n if linear else np.size(plant_sim.state)
     keep_log = keep_log or any(getattr(obs, "needs_log", True) for obs in observers)
-    r = np.ascontiguousarray(signals.r, dtype=float)
-    w = np.ascontiguousarray((signals.omega + signals.omega_u)[None], dtype=float)
+    # Without a log the linear loop streams: it holds one block of the links' draws and of
+    # the signals at a time, so its memory does not grow with the duration.
+    span = steps
+    if linear and not keep_log and sc_link.block == ca_link.block:
+        span = min(steps, sc_link.block)
+    r, w = _inputs(signals, 0, span)
     run = prepare_run(controller, sensor_trigger, [sc_link], [ca_link], steps, n_state, keep_log,
-                   controller.state)
+                      controller.state, span)
     log = _live_log(run, r, w[0], plant.Ts) if keep_log else {}
     mirrors = ([_PacketMirror(sc_link, run.sc, run.lg.y), _PacketMirror(ca_link, run.ca, run.lg.u)]
                if keep_log else [])
@@ -387,8 +430,8 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
                 on_start(plant_sim=plant_sim, controller=controller, sc_link=sc_link,
                          ca_link=ca_link, signals=signals)
         if linear:
-            stop_reason = _run_linear(run, plant_sim, plant, w, r, divergence_bound, observers,
-                                      watched, log)
+            stop_reason = _run_linear(run, plant_sim, plant, signals, (sc_link, ca_link), w, r,
+                                      divergence_bound, observers, watched, log)
         else:
             stop_reason = _run_external(run, plant_sim, plant, w, r, divergence_bound,
                                         observers, watched, log)
@@ -404,6 +447,13 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     return result
 
 
+def _inputs(signals, k0, k1):
+    """(r, w) of samples k0..k1−1 as the compiled loop takes them: w = ω + ω_u, (1, N, q)."""
+    r, omega, omega_u = signals.window(k0, k1)
+    return (np.ascontiguousarray(r, dtype=float),
+            np.ascontiguousarray((omega + omega_u)[None], dtype=float))
+
+
 def _live_log(run, r, w, Ts):
     """The whole-run log arrays as a dict (observers read row k once sample k has run)."""
     return ks.log_dict(run.lg, 0, len(r), Ts, r, w)
@@ -417,23 +467,31 @@ def _notify(observers, mirrors, log, k0, k1):
             obs.on_sample(k, log)
 
 
-def _run_linear(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
+def _run_linear(run, plant_sim, plant, signals, links, w, r, bound, observers, mirrors, log):
+    """The linear loop in blocks of ``len(r)`` samples: before each block after the first,
+    the links' next draws and the block's signals take the place of the last ones."""
     x = plant_sim.state.reshape(1, plant.n)
     plant_sim.state = x[0]  # the compiled loop advances the plant object's own state
-    steps = len(r)
+    steps, span = signals.steps, len(r)
+    streams = [ks.draw_streams([lk]) for lk in links] if span < steps else None
     scratch = _scratch(plant)
     # Observers that read the log see each sample as it is done (an observer that raises
     # then ends the run right there); a progress bar is fed chunk by chunk.
     needs = any(getattr(obs, "needs_log", True) for obs in observers)
-    chunk = 1 if needs else (_CHUNK if observers else steps)
-    for k0 in range(0, steps, chunk):
-        k1 = min(steps, k0 + chunk)
-        kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
-                      float(bound), k0, k1, scratch)
-        done = int(run.acc.k_done[0])
-        _notify(observers, mirrors, log, k0, done)
-        if run.acc.stop[0]:
-            return _stop_reason(run, 0, plant.Ts, bound)
+    chunk = 1 if needs else (_CHUNK if observers else span)
+    for start in range(0, steps, span):
+        end = min(steps, start + span)
+        if start:
+            ks.next_draws(run.sc, streams[0])
+            ks.next_draws(run.ca, streams[1])
+            r[:end - start], w[:, :end - start] = _inputs(signals, start, end)
+        for k0 in range(start, end, chunk):
+            k1 = min(end, k0 + chunk)
+            kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
+                          float(bound), k0, k1, scratch)
+            _notify(observers, mirrors, log, k0, int(run.acc.k_done[0]))
+            if run.acc.stop[0]:
+                return _stop_reason(run, 0, plant.Ts, bound)
     return None
 
 
