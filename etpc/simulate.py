@@ -350,9 +350,11 @@ class _PacketMirror:
         self.link, self.lk, self.payload_log = link, lk, payload_log
         self.by_arrival = {}
 
-    def at(self, k):
+    def upto(self, k0, k1):
+        """The packets sent at k0..k1−1, and the receiver's verdict on each packet that
+        arrived by k1 − 1 (discarded or not, its delay at the receiver)."""
         lk = self.lk
-        if lk.sent[0, k]:
+        for k in (np.flatnonzero(lk.sent[0, k0:k1]) + k0).tolist():
             lost = bool(lk.lost[0, k])
             pkt = Packet(k, self.payload_log[0, k].copy(), None if lost else
                          k + int(lk.delays[0, k]))
@@ -360,9 +362,10 @@ class _PacketMirror:
             self.link._send_steps.append(k)
             if not lost:
                 self.by_arrival.setdefault(pkt.arrival, []).append(pkt)
-        for pkt in self.by_arrival.pop(k, ()):
-            pkt.discarded = bool(lk.discarded[0, pkt.timestamp])
-            pkt.delay_at_receiver = int(lk.dar[0, pkt.timestamp])
+        for arrival in [a for a in self.by_arrival if a < k1]:
+            for pkt in self.by_arrival.pop(arrival):
+                pkt.discarded = bool(lk.discarded[0, pkt.timestamp])
+                pkt.delay_at_receiver = int(lk.dar[0, pkt.timestamp])
 
 
 def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals,
@@ -460,9 +463,13 @@ def _live_log(run, r, w, Ts):
 
 
 def _notify(observers, mirrors, log, k0, k1):
+    if not observers:  # nobody looks in between: the packets of the whole span at once
+        for mirror in mirrors:
+            mirror.upto(k0, k1)
+        return
     for k in range(k0, k1):
         for mirror in mirrors:
-            mirror.at(k)
+            mirror.upto(k, k + 1)
         for obs in observers:
             obs.on_sample(k, log)
 
