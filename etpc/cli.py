@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -366,7 +367,11 @@ def main(argv=None):
         args = parser.parse_args(argv)
     except CliError as exc:
         return _error(exc)
-    return run_guarded(args.func, args)
+    try:
+        return run_guarded(args.func, args)
+    except BrokenPipeError:  # whoever read stdout went away (`etpc ... | head`): no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + 13  # as if killed by SIGPIPE, like other Unix tools
 
 
 if __name__ == "__main__":

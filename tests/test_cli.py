@@ -163,3 +163,15 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
     with atomic_open(target) as fh:
         fh.write("new\n")
     assert target.read_text() == "new\n" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_a_reader_that_goes_away_gets_no_traceback():
+    import subprocess
+    import sys
+    proc = subprocess.Popen([sys.executable, "-m", "etpc", "simulate", "example2", "--json",
+                             "--set", "run.duration=1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # like `| head -c 0`: the pipe is closed before etpc writes
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 141
+    assert "Traceback" not in err
