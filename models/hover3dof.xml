@@ -140,4 +140,15 @@
     <general name="left" class="hover3dof" site="left" gear="0 0 0.1188 0 0 0.0036"/>
     <general name="right" class="hover3dof" site="right" gear="0 0 0.1188 0 0 0.0036"/>
   </actuator>
+
+  <sensor>
+    <!-- The three optical encoders, unquantised (the test-bed rounds them to 8192 counts per
+         revolution). MuJoCo evaluates them in the position stage of mj_step, before it
+         integrates: after a step, sensordata holds the angles at that step's start, so a
+         rollout's sensordata row i is the encoders at state row i - 1 (exact, no lag inside
+         a sample: docs/testbed.md). -->
+    <jointpos name="yaw_encoder" joint="yaw"/>
+    <jointpos name="pitch_encoder" joint="pitch"/>
+    <jointpos name="roll_encoder" joint="roll"/>
+  </sensor>
 </mujoco>

@@ -182,6 +182,8 @@ def compile_model(tb, Ts):
     _set_physics(spec, tb, path)
     for axis in ("pitch", "yaw"):
         if tb[f"{axis}_mode"] == "locked":
+            for sensor in [s for s in spec.sensors if s.objname == axis]:
+                spec.delete(sensor)  # its encoder goes with the joint
             spec.delete(joints[axis])
     try:
         return spec.compile()

@@ -168,3 +168,29 @@ def test_batch_members_equal_single_runs_and_the_per_sample_path():
     plant.attach_telemetry(stepwise)
     assert watcher.samples == 300
     _same_run(stepwise, batch[0])
+
+
+def test_encoders_are_mjcf_sensors_a_rollout_returns():
+    """The encoders are <jointpos> sensors: a rollout's sensordata row i is the hinge angles of
+    state row i − 1 (row 0: the initial state) exactly; a locked joint's encoder goes with it."""
+    import mujoco
+    from mujoco import rollout
+    scn = load_scenario("experiment3")
+    model = compile_model(scn["testbed"], scn["plant"]["Ts"])
+    data = mujoco.MjData(model)
+    data.qpos[:] = [0.01, -0.02, 0.03]
+    data.qvel[:] = [0.1, 0.2, -0.3]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    init = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, init, spec)
+    state, sensors = rollout.rollout(model, data, init, np.tile([2.5, 2.0, 1.5, 3.0], (40, 1)))
+    qpos = state[0, :, 1:1 + model.nq]  # FULLPHYSICS: time, qpos, qvel, ...
+    names = [model.sensor(i).name for i in range(model.nsensor)]
+    assert names == ["yaw_encoder", "pitch_encoder", "roll_encoder"]
+    assert np.array_equal(sensors[0, 0], [0.01, -0.02, 0.03])
+    assert np.array_equal(sensors[0, 1:], qpos[:-1])
+    assert np.ptp(sensors[0, :, 2]) > 0  # the roll moved: the check compares moving angles
+    locked = load_scenario("experiment1", [("testbed.pitch_mode", "locked"),
+                                           ("testbed.yaw_mode", "locked")])
+    model = compile_model(locked["testbed"], locked["plant"]["Ts"])
+    assert [model.sensor(i).name for i in range(model.nsensor)] == ["roll_encoder"]
