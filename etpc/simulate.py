@@ -349,12 +349,17 @@ class _PacketMirror:
     def __init__(self, link, lk, payload_log):
         self.link, self.lk, self.payload_log = link, lk, payload_log
         self.by_arrival = {}
+        self.next = 0  # the first sample not mirrored yet
 
-    def upto(self, k0, k1):
-        """The packets sent at k0..k1−1, and the receiver's verdict on each packet that
-        arrived by k1 − 1 (discarded or not, its delay at the receiver)."""
+    def upto(self, k1):
+        """The packets sent before k1 (not mirrored yet), and the receiver's verdict on each
+        packet that arrived by k1 − 1 (discarded or not, its delay at the receiver)."""
         lk = self.lk
-        for k in (np.flatnonzero(lk.sent[0, k0:k1]) + k0).tolist():
+        k0, self.next = self.next, max(self.next, k1)
+        one = k1 == k0 + 1  # sample by sample, no numpy: it cost more than the sample
+        sends = ((k0,) if lk.sent[0, k0] else ()) if one else \
+            (np.flatnonzero(lk.sent[0, k0:k1]) + k0).tolist()
+        for k in sends:
             lost = bool(lk.lost[0, k])
             pkt = Packet(k, self.payload_log[0, k].copy(), None if lost else
                          k + int(lk.delays[0, k]))
@@ -362,7 +367,9 @@ class _PacketMirror:
             self.link._send_steps.append(k)
             if not lost:
                 self.by_arrival.setdefault(pkt.arrival, []).append(pkt)
-        for arrival in [a for a in self.by_arrival if a < k1]:
+        due = ((k0,) if k0 in self.by_arrival else ()) if one else \
+            [a for a in self.by_arrival if a < k1]
+        for arrival in due:
             for pkt in self.by_arrival.pop(arrival):
                 pkt.discarded = bool(lk.discarded[0, pkt.timestamp])
                 pkt.delay_at_receiver = int(lk.dar[0, pkt.timestamp])
@@ -391,8 +398,11 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
         An observer may also have ``on_start(**parts)``, called once before the first sample
         with the keywords ``plant_sim``, ``controller``, ``sc_link``, ``ca_link`` and
         ``signals`` (a recorder reads the links' packets and the plant's telemetry from them);
-        observers only read these objects, they never change them. An observer with
-        ``needs_log = False`` (a progress bar) may be called after a chunk of samples ran.
+        observers only read these objects, they never change them. On the linear plant,
+        ``on_sample`` is called for each sample of a chunk of up to 512 once the chunk has
+        run (the log rows and packets up to k are in place; an observer that raises ends the
+        run at the end of its chunk); other plants call it as each sample is done, as do
+        test-bed runs that observers watch.
     kind : str, optional
         Label of the run (default: the controller's kind).
     keep_log : bool
@@ -423,7 +433,6 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     log = _live_log(run, r, w[0], plant.Ts) if keep_log else {}
     mirrors = ([_PacketMirror(sc_link, run.sc, run.lg.y), _PacketMirror(ca_link, run.ca, run.lg.u)]
                if keep_log else [])
-    watched = mirrors if observers else []
     stop_reason = None
     result = None
     try:
@@ -434,16 +443,16 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
                          ca_link=ca_link, signals=signals)
         if linear:
             stop_reason = _run_linear(run, plant_sim, plant, signals, (sc_link, ca_link), w, r,
-                                      divergence_bound, observers, watched, log)
+                                      divergence_bound, observers, mirrors, log)
         else:
             stop_reason = _run_external(run, plant_sim, plant, w, r, divergence_bound,
-                                        observers, watched, log)
+                                        observers, mirrors, log)
     finally:
         result = result_of(kind or controller.kind, run, 0, controller, r, w[0], stop_reason,
                          keep_log, sc_link.name, ca_link.name)
         if keep_log:  # the links' packets, as the Link API has them
-            if not observers:
-                _notify((), mirrors, log, 0, int(run.acc.k_done[0]))
+            for mirror in mirrors:
+                mirror.upto(int(run.acc.k_done[0]))
             result.sc_link, result.ca_link = sc_link, ca_link
         for obs in observers:
             obs.on_close(result)
@@ -465,11 +474,11 @@ def _live_log(run, r, w, Ts):
 def _notify(observers, mirrors, log, k0, k1):
     if not observers:  # nobody looks in between: the packets of the whole span at once
         for mirror in mirrors:
-            mirror.upto(k0, k1)
+            mirror.upto(k1)
         return
     for k in range(k0, k1):
         for mirror in mirrors:
-            mirror.upto(k, k + 1)
+            mirror.upto(k + 1)
         for obs in observers:
             obs.on_sample(k, log)
 
@@ -482,10 +491,9 @@ def _run_linear(run, plant_sim, plant, signals, links, w, r, bound, observers, m
     steps, span = signals.steps, len(r)
     streams = [ks.draw_streams([lk]) for lk in links] if span < steps else None
     scratch = _scratch(plant)
-    # Observers that read the log see each sample as it is done (an observer that raises
-    # then ends the run right there); a progress bar is fed chunk by chunk.
-    needs = any(getattr(obs, "needs_log", True) for obs in observers)
-    chunk = 1 if needs else (_CHUNK if observers else span)
+    # Observers see the samples of a chunk one by one once it has run: calling the compiled
+    # loop sample by sample cost ten times the sample itself.
+    chunk = _CHUNK if observers else span
     for start in range(0, steps, span):
         end = min(steps, start + span)
         if start:

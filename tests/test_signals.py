@@ -4,6 +4,7 @@ Real subprocesses receive real signals; the files are read back with ``mcap``'s 
 """
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -56,6 +57,10 @@ def test_sigterm_finalises_mcap_and_log(tmp_path):
     with open(tmp_path / "r.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     assert len(rows) - 1 == topics.count("/plant/output")   # the same samples in both
+    with open(tmp_path / "r.mcap", "rb") as fh:
+        summary = [json.loads(msg.data) for _, channel, msg in make_reader(fh).iter_messages()
+                   if channel.topic == "/run/summary"]
+    assert summary[0]["interrupted"] and summary[0]["steps"] == len(rows) - 1  # and the summary
     assert not list(tmp_path.glob("*.part"))
 
 

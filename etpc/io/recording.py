@@ -266,6 +266,7 @@ class McapRecorder:
         self._Ts = None
         self._planned = None
         self._t_last = 0.0
+        self._next = 0  # the first sample not recorded yet
         self._interrupt = _HeldInterrupt()
         self._extra = {}
 
@@ -285,6 +286,11 @@ class McapRecorder:
         self._open()
 
     def on_sample(self, k, log):
+        self._sample(k, log)
+        self._interrupt.release()
+
+    def _sample(self, k, log):
+        self._next = k + 1
         t = float(log["t"][k])
         self._t_last = t
         ns = _ns(t)
@@ -314,7 +320,6 @@ class McapRecorder:
             channel, builder = self._tf
             channel.log(builder.message(ns, tele, log, k), log_time=ns)
         self._packets(k)
-        self._interrupt.release()
 
     def on_close(self, result):
         try:
@@ -339,6 +344,9 @@ class McapRecorder:
     def _close(self, result):
         if self._writer is None:
             self._open()
+        if self._telemetry is None:  # a run stopped inside a chunk ran past the last sample
+            for k in range(self._next, result.summary["steps"]):  # seen: record those too
+                self._sample(k, result.log)
         ns = _ns(self._t_last)
         for topic, pending in self._pending.items():
             for pkt in pending:
