@@ -496,25 +496,44 @@ def _failed(task, exc, attempts):
 
 def _execute(tasks, client, attempts=ATTEMPTS):
     """Rows of each task as it completes (in order when serial); a task whose future fails
-    (KilledWorker, CommClosedError, a lost worker) is submitted again, up to ``attempts``."""
+    (KilledWorker, CommClosedError, a lost worker) is submitted again, up to ``attempts``.
+
+    Dask blames a dead worker on every task it held, the one queued behind the task that
+    killed it too, so a task's last attempt runs alone: when it fails, it failed by itself.
+    A future is dropped as soon as its rows are here: while a future is held, a worker that
+    dies makes the scheduler compute again every result that worker kept.
+    """
     if client is None:
         for task in tasks:
             yield run_task(task)
         return
     from dask.distributed import as_completed
     futures = client.map(run_task, tasks, pure=False)
-    task_of = {f.key: (task, 1) for f, task in zip(futures, tasks)}
+    task_of = {future.key: (task, 1) for future, task in zip(futures, tasks)}
     pending = as_completed(futures, with_results=True, raise_errors=False)
+    del futures
+    last = []                       # tasks waiting to run their last attempt alone
+
+    def submit(task, tried):
+        future = client.submit(run_task, task, pure=False)
+        task_of[future.key] = (task, tried)
+        pending.add(future)
+
     try:
-        for future, result in pending:
-            task, tried = task_of.pop(future.key)
-            if future.status != "error":
-                yield result
-            elif tried < attempts:
-                retry = client.submit(run_task, task, pure=False)
-                task_of[retry.key] = (task, tried + 1)
-                pending.add(retry)
-            else:  # with raise_errors=False, result is a (type, exception, traceback) tuple
-                yield _failed(task, future.exception(), tried)
+        while True:
+            for future, result in pending:
+                task, tried = task_of.pop(future.key)
+                if future.status != "error":
+                    yield result
+                elif tried + 1 < attempts:
+                    submit(task, tried + 1)
+                elif tried < attempts:
+                    last.append(task)
+                else:  # with raise_errors=False, result is a (type, exception, traceback)
+                    yield _failed(task, future.exception(), tried)
+                del future, result
+            if not last:
+                return
+            submit(last.pop(0), attempts)
     finally:
-        client.cancel([*futures, *pending.futures])
+        client.cancel(list(pending.futures))

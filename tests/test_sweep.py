@@ -2,10 +2,12 @@
 
 import csv
 import json
+import os
 
 import pytest
 
 import etpc.sweep as sweep
+import etpc.sweep_cli as sweep_cli
 from etpc.cli import main
 from etpc.sweep import SweepError, SweepPlan, parse_grid, row_columns, run_sweep
 
@@ -290,3 +292,93 @@ def test_local_cluster_listens_on_loopback_only():
         cluster.close()
     assert addresses, "the cluster should listen somewhere"
     assert set(addresses) <= {"127.0.0.1", "::1"}, addresses
+
+
+# --- faults with real worker processes: a worker SIGKILLed while it runs a task -------------
+
+POISON = ("trigger.sigma_u", "0.001")   # the first grid point: it runs first on one worker
+
+
+def _killer(folder, every):
+    """run_task that SIGKILLs its worker process on the first attempt (every attempt if
+    ``every``) of the poisoned grid point's first task, once another task is queued on that
+    worker (at most 2 s), so that the death also hits a task that did nothing wrong. Every
+    call leaves a file ``SIGMA-FIRSTSEED-ATTEMPT`` in ``folder``."""
+    real = sweep.run_task
+    folder.mkdir()
+
+    def run_task(task):
+        name = f"{dict(task.point)[POISON[0]]}-{task.seeds[0]}"
+        attempt = len(list(folder.glob(f"{name}-*"))) + 1
+        (folder / f"{name}-{attempt}").touch()
+        if POISON in task.point and task.seeds[0] == 0 and (every or attempt == 1):
+            import signal
+            import time
+
+            from distributed import get_worker
+            worker, deadline = get_worker(), time.monotonic() + 2
+            while not worker.state.ready and time.monotonic() < deadline:
+                time.sleep(0.02)
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(task)
+    return run_task
+
+
+def _calls(folder):
+    """(attempts of the poisoned task, calls of the other tasks)."""
+    names = [p.name for p in folder.iterdir()]
+    poisoned = [n for n in names if n.startswith(f"{POISON[1]}-0-")]
+    return len(poisoned), len(names) - len(poisoned)
+
+
+def _killed_sweep(capsys, tmp_path, monkeypatch, name, workers, every, resume=False):
+    import dask
+    import distributed  # noqa: F401  (its config defaults, before dask.config.set undoes them)
+    argv = ["sweep", "example2", *SHORT, *GRID, "--seeds", "4", "--batch-size", "2",
+            "--workers", str(workers), "--out", str(tmp_path / name)]
+    if not resume:
+        monkeypatch.setattr(sweep, "run_task", _killer(tmp_path / f"{name}-calls", every))
+    # Dask's own retries off: the first death of a worker fails the tasks it held.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        code = main([*argv, *(["--resume"] if resume else [])])
+    monkeypatch.undo()
+    return code, capsys.readouterr()
+
+
+@pytest.mark.slow
+def test_a_killed_worker_is_retried_and_changes_no_row(tmp_path, capsys, monkeypatch):
+    _sweep(capsys, tmp_path / "serial", "--workers", "0", "--batch-size", "2")
+    code, captured = _killed_sweep(capsys, tmp_path, monkeypatch, "killed", 2, every=False)
+    assert code == 0, captured.err
+    assert _calls(tmp_path / "killed-calls")[0] == 2    # killed, then retried
+    for name in ("runs.csv", "summary.csv"):
+        serial, killed = (tmp_path / where / name for where in ("serial", "killed"))
+        assert serial.read_bytes() == killed.read_bytes()
+
+
+@pytest.mark.slow
+def test_a_task_that_kills_its_worker_every_time_is_its_own_error(tmp_path, capsys,
+                                                                   monkeypatch):
+    _sweep(capsys, tmp_path / "serial", "--workers", "0", "--batch-size", "2")
+    code, captured = _killed_sweep(capsys, tmp_path, monkeypatch, "lost", 1, every=True)
+    assert code == sweep_cli.EXIT_ERROR_ROWS
+    assert captured.err.strip().splitlines()[-1] == (
+        f"etpc: 6 runs ended with an error (column 'error' of {tmp_path / 'lost' / 'runs.csv'}); "
+        "exit status 3")
+    poisoned, others = _calls(tmp_path / "lost-calls")
+    # The tasks that had finished on the dying worker are not computed again (but one whose
+    # result was not fetched yet may be, at each of the 2 deaths while other tasks run).
+    assert poisoned == sweep.ATTEMPTS and 5 <= others <= 5 + 2
+    serial, lost = _rows(tmp_path / "serial" / "runs.csv"), _rows(tmp_path / "lost" / "runs.csv")
+    assert len(lost) == len(serial) == 36
+    for want, got in zip(serial, lost):
+        if got[POISON[0]] == POISON[1] and got["run.seed"] in ("0", "1"):   # its 2 seeds x 3 kinds
+            assert got["error"] == ("infrastructure: KilledWorker after 3 attempts (a worker "
+                                    "died or lost its connection; --resume runs it again)")
+            assert all(got[k] == "" for k in sweep.SUMMARY_KEYS)
+        else:    # the tasks that shared the dying worker were retried: their rows are right
+            assert got == want
+    code, captured = _killed_sweep(capsys, tmp_path, monkeypatch, "lost", 1, False, resume=True)
+    assert code == 0, captured.err
+    for name in ("runs.csv", "summary.csv"):
+        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "lost" / name).read_bytes()
