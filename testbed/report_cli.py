@@ -61,7 +61,7 @@ def _labels(recordings):
             for v, rec in zip(labels, recordings)]
 
 
-def _file_table(recordings, labels):
+def _file_table(recordings, summaries, labels):
     """One row per file, grouped by scenario, one column per summary field."""
     from etpc.cli import SUMMARY_FIELDS
 
@@ -73,13 +73,13 @@ def _file_table(recordings, labels):
         return f"{v:.6g}" if isinstance(v, float) else str(v)
 
     groups = {}
-    for rec, label in zip(recordings, labels):
-        groups.setdefault(_scenario_name(rec), []).append((rec, label))
+    for rec, summary, label in zip(recordings, summaries, labels):
+        groups.setdefault(_scenario_name(rec), []).append((rec, summary, label))
     lines = []
     for name, items in groups.items():
         rows = [("run", "file", *SUMMARY_FIELDS)]
-        rows += [(label, rec.path.name, *(cell(k, rec.summary.get(k)) for k in SUMMARY_FIELDS))
-                 for rec, label in items]
+        rows += [(label, rec.path.name, *(cell(k, summary.get(k)) for k in SUMMARY_FIELDS))
+                 for rec, summary, label in items]
         widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
         lines += [f"scenario {name}:"]
         lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
@@ -87,26 +87,38 @@ def _file_table(recordings, labels):
     return "\n".join(lines)
 
 
+def _interruption(summary):
+    """What the report says of a run that did not finish ("" for one that did)."""
+    if not summary.get("interrupted"):
+        return ""
+    if "interrupted_at" in summary:     # recovered: no summary was written, it is computed
+        return (f", interrupted at t = {summary['interrupted_at']:g} s (killed; the summary "
+                "is that of the recorded samples)")
+    return ", interrupted"
+
+
 def cmd_report(args):
     """Print the summaries of recordings, each labelled from its own metadata; ``--plot``
-    draws them in the paper's layout."""
+    draws them in the paper's layout. A recovered recording (``etpc recover``) has no
+    summary: it gets the one of its recorded samples (:func:`etpc.io.recover.recorded_summary`).
+    """
     from etpc.cli import CliError, print_json, runs_json, summary_table
     from etpc.io.outputs import OutputError, check_output_file
     from etpc.io.recording import read_recording
+    from etpc.io.recover import recorded_summary
 
     if args.plot:               # before any file is read: a bad path costs nothing
         try:
             check_output_file(args.plot, "--plot")
         except OutputError as exc:
             raise CliError(str(exc)) from None
-    recordings = []
+    recordings, summaries = [], []
     for path in args.files:
         try:
             rec = read_recording(path)
+            summaries.append(rec.summary if rec.summary is not None else recorded_summary(rec))
         except ValueError as exc:
             raise CliError(str(exc)) from None
-        if rec.summary is None:
-            raise CliError(f"{path}: no /run/summary message; not a recording of an etpc run")
         recordings.append(rec)
     labels = _labels(recordings)
     names = list(dict.fromkeys(_scenario_name(rec) for rec in recordings))
@@ -120,23 +132,22 @@ def cmd_report(args):
                     ("scenario " if len(names) == 1 else "scenarios ") + ", ".join(names),
                     units["y_scale"], units["y"], units["u"], args.dpi)
     if args.json:
-        by_name = {name: {label: rec.summary for rec, label in zip(recordings, labels)
+        by_name = {name: {label: summary
+                          for rec, summary, label in zip(recordings, summaries, labels)
                           if _scenario_name(rec) == name} for name in names}
         print_json(runs_json({"name": names[0]}, by_name[names[0]]) if len(names) == 1
                    else {"scenarios": {name: runs_json({"name": name}, runs)
                                        for name, runs in by_name.items()}})
         return
-    for rec, label in zip(recordings, labels):
-        s = rec.summary
+    for rec, s, label in zip(recordings, summaries, labels):
         count = sum(len(v) for v in rec.messages.values())
-        state = ", interrupted" if s.get("interrupted") else ""
         print(f"{rec.path}: scenario {_scenario_name(rec)}, {label}, {s['steps']}/"
               f"{s['planned_steps']} samples, {count} messages on {len(rec.messages)} "
-              f"topics{state}")
+              f"topics{_interruption(s)}")
     if len(recordings) == 1:
-        print(summary_table({labels[0]: recordings[0].summary}))
+        print(summary_table({labels[0]: summaries[0]}))
     else:
-        print(_file_table(recordings, labels))
+        print(_file_table(recordings, summaries, labels))
 
 
 def cmd_figures(args):

@@ -7,6 +7,10 @@ reader, keeps every schema, channel, metadata record and message of every comple
 (the CRC of each is checked; the torn tail is dropped), and writes them, through
 :mod:`etpc.io.outputs`, to a finalised MCAP file with one more metadata record,
 ``recovery``: ``interrupted = "true"``, the source file and the count of messages kept.
+
+Such a file has no ``/run/summary`` message (the run never closed): :func:`recorded_summary`
+computes it from the samples the file holds, through the same accumulators and link rules as
+every run's summary (:func:`etpc.simulate.result_of_log`), for ``etpc report``.
 """
 
 from __future__ import annotations
@@ -14,7 +18,15 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-__all__ = ["recover", "recovered_name", "register", "cmd_recover"]
+import numpy as np
+
+__all__ = ["recover", "recovered_name", "recorded_summary", "register", "cmd_recover"]
+
+#: Log entry -> (topic, field) of the recording: what :func:`etpc.simulate.result_of_log`
+#: reads to compute a summary.
+_LOG_FIELDS = {"y_s": ("/plant/output", "y_s"), "r": ("/reference", "r"),
+               "y": ("/sensor/measurement", "y"), "sc_sent": ("/sensor/measurement", "sent"),
+               "u": ("/controller/command", "u"), "ca_sent": ("/controller/command", "fired")}
 
 
 def recovered_name(part) -> Path:
@@ -99,6 +111,74 @@ def recover(part, out) -> dict:
         target.discard()
         raise
     return counts
+
+
+def _complete_samples(messages) -> int:
+    """How many samples, from k = 0, every topic of :data:`_LOG_FIELDS` holds (a file cut
+    inside a sample has some of its topics only)."""
+    topics = {topic for topic, _ in _LOG_FIELDS.values()}
+    steps = min(len(messages.get(topic, ())) for topic in topics)
+    for k in range(steps):
+        if any(messages[topic][k].get("k") != k for topic in topics):
+            return k
+    return steps
+
+
+def recorded_summary(rec) -> dict:
+    """The summary of the samples that a recording without ``/run/summary`` holds.
+
+    The run is rebuilt from the recording's own scenario and variant (controller, links of
+    the same seeds) and fed the recorded samples: the figures are the ones its summary would
+    have shown, had it closed after its last recorded sample.
+
+    Parameters
+    ----------
+    rec : etpc.io.recording.Recording
+        A recovered recording (:func:`recover`).
+
+    Returns
+    -------
+    dict
+        The fields of ``etpc simulate --json`` for one run, with ``variant``,
+        ``planned_steps``, ``interrupted = True`` and ``interrupted_at``: the time of the last
+        recorded sample (s).
+
+    Raises
+    ------
+    ValueError
+        The recording has no scenario, one that cannot be rebuilt, or no complete sample.
+    """
+    from etpc.runner import build_run
+    from etpc.simulate import result_of_log
+    if "scenario" not in rec.metadata:
+        raise ValueError(f"{rec.path}: no /run/summary message and no scenario; not a "
+                         "recording of an etpc run")
+    try:
+        scn = rec.scenario
+    except ValueError as exc:
+        raise ValueError(f"{rec.path}: no /run/summary message, and its scenario cannot be "
+                         f"rebuilt to compute one ({exc})") from None
+    kind = rec.variant
+    if kind not in scn["controller"]["kind"]:
+        raise ValueError(f"{rec.path}: no /run/summary message, and run {kind!r} is not a "
+                         "controller kind of its scenario (a run of testbed.variants), so "
+                         "its summary cannot be computed")
+    steps = _complete_samples(rec.messages)
+    if not steps:
+        raise ValueError(f"{rec.path}: no complete sample recorded; nothing to report")
+    log = {"k": np.arange(steps)}
+    for key, (topic, field) in _LOG_FIELDS.items():
+        values = [msg[field] for msg in rec.messages[topic][:steps]]
+        log[key] = (np.array(values, dtype=bool) if key.endswith("_sent") else
+                    np.array([[np.nan if v is None else v for v in row] for row in values],
+                             dtype=float))
+    parts = build_run(scn, kind)
+    result = result_of_log(kind, log, parts.sc_link, parts.ca_link, parts.controller, None)
+    planned = rec.metadata.get("run", {}).get("planned_steps", "")
+    return dict(result.summary, variant=kind,
+                planned_steps=int(planned) if planned.isdigit() else None,
+                interrupted=True,
+                interrupted_at=float(rec.messages["/plant/output"][steps - 1]["t"]))
 
 
 def register(subparsers) -> None:
