@@ -106,9 +106,11 @@ def _observers(args, scn, labels, summaries):
 
     The run options (``args.observers_for(scn, kind, args)`` of :mod:`etpc.io.run_options`)
     get one scenario for every run whose ``controller.kind`` lists the run labels, so that
-    ``--mcap`` writes one file per run and ``--plot`` draws them all; they come last (the
-    recorder must close last).
+    ``--mcap`` writes one file per run and ``--plot`` draws them all; each MCAP file records
+    its own run's scenario. They come last (the recorder must close last).
     """
+    from etpc.io.recording import McapRecorder
+
     from .render import SnapshotRecorder, VideoRecorder
     options = getattr(args, "observers_for", None)
     several = len(labels) > 1
@@ -126,7 +128,12 @@ def _observers(args, scn, labels, summaries):
                                         label, Ts))
         if options is not None:
             extra = options(shared, label, args)
-            out += [_Relabelled(obs, label) for obs in extra] if relabel else list(extra)
+            if relabel:
+                for obs in extra:   # a file keeps its own run's scenario (etpc report rebuilds
+                    if isinstance(obs, McapRecorder):   # the run of a recovered file from it)
+                        obs.scenario = run_scn
+                extra = [_Relabelled(obs, label) for obs in extra]
+            out += extra
         return out
     return observers_for
 

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -101,12 +102,20 @@ def _etpc(*argv):
                           text=True, timeout=120)
 
 
-def test_report_of_a_killed_testbed_run_is_the_summary_of_its_samples(tmp_path):
+#: A run of one kind; a variant (its own CA delays: the file must keep the variant's scenario).
+KILLED_RUNS = {"kind": ("experiment1", "controller.kind=proposed", [1, 10]),
+               "variant": ("experiment2", "testbed.variants=[{label='short', network={ca={delay="
+                           "{kind='uniform', low=1, high=4, hold=20}}}}]", [1, 4])}
+
+
+@pytest.mark.parametrize("run", KILLED_RUNS)
+def test_report_of_a_killed_testbed_run_is_the_summary_of_its_samples(tmp_path, run):
+    scenario, setting, ca_bounds = KILLED_RUNS[run]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "etpc", "testbed", "experiment1", "--set",
-         "controller.kind=proposed", "--quiet", "--mcap", str(tmp_path / "r.mcap"), "--out",
-         str(tmp_path / "out")], env={**ENV, "MUJOCO_GL": "egl"}, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True)
+        [sys.executable, "-m", "etpc", "testbed", scenario, "--set", setting, "--quiet",
+         "--mcap", str(tmp_path / "r.mcap"), "--out", str(tmp_path / "out")],
+        env={**ENV, "MUJOCO_GL": "egl"}, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
     part = _wait_for_part(tmp_path, proc, min_bytes=300_000)
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=60)
@@ -137,6 +146,7 @@ def test_report_of_a_killed_testbed_run_is_the_summary_of_its_samples(tmp_path):
         assert s[f"{link}_disorder"] == sum(p["discarded"] for p in packets
                                            if p["arrival_step"] is not None)
     assert s["sc_disorder"] + s["ca_disorder"] > 0        # the disorder check checks something
+    assert s["ca_bounds"] == ca_bounds
     assert f"{n}/{s['planned_steps']} samples" in text.stdout
     assert f"interrupted at t = {t_end:g} s (killed" in text.stdout
 

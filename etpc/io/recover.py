@@ -124,6 +124,23 @@ def _complete_samples(messages) -> int:
     return steps
 
 
+def _kind_of(variant: str, kinds) -> str | None:
+    """The controller kind of a run labelled ``variant``: the kind itself, ``LABEL/KIND`` (a
+    variant of several kinds) or ``LABEL`` (of one kind); None when it names none.
+
+    Examples
+    --------
+    >>> _kind_of("nocomp", ["proposed", "nocomp"]), _kind_of("su=0.1/nocomp", ["nocomp"])
+    ('nocomp', 'nocomp')
+    >>> _kind_of("su=0.1", ["proposed"]), _kind_of("su=0.1", ["proposed", "nocomp"])
+    ('proposed', None)
+    """
+    for kind in (variant, variant.rpartition("/")[2]):
+        if kind in kinds:
+            return kind
+    return kinds[0] if len(kinds) == 1 else None
+
+
 def recorded_summary(rec) -> dict:
     """The summary of the samples that a recording without ``/run/summary`` holds.
 
@@ -158,11 +175,10 @@ def recorded_summary(rec) -> dict:
     except ValueError as exc:
         raise ValueError(f"{rec.path}: no /run/summary message, and its scenario cannot be "
                          f"rebuilt to compute one ({exc})") from None
-    kind = rec.variant
-    if kind not in scn["controller"]["kind"]:
-        raise ValueError(f"{rec.path}: no /run/summary message, and run {kind!r} is not a "
-                         "controller kind of its scenario (a run of testbed.variants), so "
-                         "its summary cannot be computed")
+    kind = _kind_of(rec.variant, scn["controller"]["kind"])
+    if kind is None:
+        raise ValueError(f"{rec.path}: no /run/summary message, and its run {rec.variant!r} "
+                         "names none of its scenario's controller kinds")
     steps = _complete_samples(rec.messages)
     if not steps:
         raise ValueError(f"{rec.path}: no complete sample recorded; nothing to report")
