@@ -17,8 +17,12 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .recording import Recording
 
 __all__ = ["recover", "recovered_name", "recorded_summary", "register", "cmd_recover"]
 
@@ -29,7 +33,7 @@ _LOG_FIELDS = {"y_s": ("/plant/output", "y_s"), "r": ("/reference", "r"),
                "u": ("/controller/command", "u"), "ca_sent": ("/controller/command", "fired")}
 
 
-def recovered_name(part) -> Path:
+def recovered_name(part: str | Path) -> Path:
     """The file a ``.part`` file was meant to become: ``run.mcap.k2j9x1.part`` -> ``run.mcap``.
 
     Examples
@@ -46,7 +50,7 @@ def recovered_name(part) -> Path:
     return part.with_name(name)
 
 
-def recover(part, out) -> dict:
+def recover(part: str | Path, out: str | Path) -> dict:
     """Copy every complete record of the MCAP stream in ``part`` into a valid file ``out``.
 
     Parameters
@@ -73,7 +77,7 @@ def recover(part, out) -> dict:
 
     from .outputs import AtomicFile
     part, out = Path(part), Path(out)
-    counts = {"messages": 0, "channels": 0, "complete": False, "stop": ""}
+    counts: dict[str, Any] = {"messages": 0, "channels": 0, "complete": False, "stop": ""}
     schema_ids, channel_ids = {}, {}
     target = AtomicFile(out)
     try:
@@ -113,7 +117,7 @@ def recover(part, out) -> dict:
     return counts
 
 
-def _complete_samples(messages) -> int:
+def _complete_samples(messages: dict) -> int:
     """How many samples, from k = 0, every topic of :data:`_LOG_FIELDS` holds (a file cut
     inside a sample has some of its topics only)."""
     topics = {topic for topic, _ in _LOG_FIELDS.values()}
@@ -124,7 +128,7 @@ def _complete_samples(messages) -> int:
     return steps
 
 
-def _kind_of(variant: str, kinds) -> str | None:
+def _kind_of(variant: str, kinds: list) -> str | None:
     """The controller kind of a run labelled ``variant``: the kind itself, ``LABEL/KIND`` (a
     variant of several kinds) or ``LABEL`` (of one kind); None when it names none.
 
@@ -141,7 +145,7 @@ def _kind_of(variant: str, kinds) -> str | None:
     return kinds[0] if len(kinds) == 1 else None
 
 
-def recorded_summary(rec) -> dict:
+def recorded_summary(rec: Recording) -> dict:
     """The summary of the samples that a recording without ``/run/summary`` holds.
 
     The run is rebuilt from the recording's own scenario and variant (controller, links of
@@ -197,7 +201,7 @@ def recorded_summary(rec) -> dict:
                 interrupted_at=float(rec.messages["/plant/output"][steps - 1]["t"]))
 
 
-def register(subparsers) -> None:
+def register(subparsers: Any) -> None:
     """Add ``etpc recover`` to the ``etpc`` console script."""
     p = subparsers.add_parser(
         "recover", help="rebuild a valid MCAP file from the .part file of a killed recording",
@@ -210,7 +214,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_recover)
 
 
-def cmd_recover(args) -> None:
+def cmd_recover(args: Any) -> None:
     from etpc.cli import CliError
 
     from .outputs import OutputError, check_output_file
