@@ -7,17 +7,33 @@ reader, keeps every schema, channel, metadata record and message of every comple
 (the CRC of each is checked; the torn tail is dropped), and writes them, through
 :mod:`etpc.io.outputs`, to a finalised MCAP file with one more metadata record,
 ``recovery``: ``interrupted = "true"``, the source file and the count of messages kept.
+
+Such a file has no ``/run/summary`` message (the run never closed): :func:`recorded_summary`
+computes it from the samples the file holds, through the same accumulators and link rules as
+every run's summary (:func:`etpc.simulate.result_of_log`), for ``etpc report``.
 """
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["recover", "recovered_name", "register", "cmd_recover"]
+import numpy as np
+
+if TYPE_CHECKING:
+    from .recording import Recording
+
+__all__ = ["recover", "recovered_name", "recorded_summary", "register", "cmd_recover"]
+
+#: Log entry -> (topic, field) of the recording: what :func:`etpc.simulate.result_of_log`
+#: reads to compute a summary.
+_LOG_FIELDS = {"y_s": ("/plant/output", "y_s"), "r": ("/reference", "r"),
+               "y": ("/sensor/measurement", "y"), "sc_sent": ("/sensor/measurement", "sent"),
+               "u": ("/controller/command", "u"), "ca_sent": ("/controller/command", "fired")}
 
 
-def recovered_name(part) -> Path:
+def recovered_name(part: str | Path) -> Path:
     """The file a ``.part`` file was meant to become: ``run.mcap.k2j9x1.part`` -> ``run.mcap``.
 
     Examples
@@ -34,7 +50,7 @@ def recovered_name(part) -> Path:
     return part.with_name(name)
 
 
-def recover(part, out) -> dict:
+def recover(part: str | Path, out: str | Path) -> dict:
     """Copy every complete record of the MCAP stream in ``part`` into a valid file ``out``.
 
     Parameters
@@ -61,7 +77,7 @@ def recover(part, out) -> dict:
 
     from .outputs import AtomicFile
     part, out = Path(part), Path(out)
-    counts = {"messages": 0, "channels": 0, "complete": False, "stop": ""}
+    counts: dict[str, Any] = {"messages": 0, "channels": 0, "complete": False, "stop": ""}
     schema_ids, channel_ids = {}, {}
     target = AtomicFile(out)
     try:
@@ -101,7 +117,91 @@ def recover(part, out) -> dict:
     return counts
 
 
-def register(subparsers) -> None:
+def _complete_samples(messages: dict) -> int:
+    """How many samples, from k = 0, every topic of :data:`_LOG_FIELDS` holds (a file cut
+    inside a sample has some of its topics only)."""
+    topics = {topic for topic, _ in _LOG_FIELDS.values()}
+    steps = min(len(messages.get(topic, ())) for topic in topics)
+    for k in range(steps):
+        if any(messages[topic][k].get("k") != k for topic in topics):
+            return k
+    return steps
+
+
+def _kind_of(variant: str, kinds: list) -> str | None:
+    """The controller kind of a run labelled ``variant``: the kind itself, ``LABEL/KIND`` (a
+    variant of several kinds) or ``LABEL`` (of one kind); None when it names none.
+
+    Examples
+    --------
+    >>> _kind_of("nocomp", ["proposed", "nocomp"]), _kind_of("su=0.1/nocomp", ["nocomp"])
+    ('nocomp', 'nocomp')
+    >>> _kind_of("su=0.1", ["proposed"]), _kind_of("su=0.1", ["proposed", "nocomp"])
+    ('proposed', None)
+    """
+    for kind in (variant, variant.rpartition("/")[2]):
+        if kind in kinds:
+            return kind
+    return kinds[0] if len(kinds) == 1 else None
+
+
+def recorded_summary(rec: Recording) -> dict:
+    """The summary of the samples that a recording without ``/run/summary`` holds.
+
+    The run is rebuilt from the recording's own scenario and variant (controller, links of
+    the same seeds) and fed the recorded samples: the figures are the ones its summary would
+    have shown, had it closed after its last recorded sample.
+
+    Parameters
+    ----------
+    rec : etpc.io.recording.Recording
+        A recovered recording (:func:`recover`).
+
+    Returns
+    -------
+    dict
+        The fields of ``etpc simulate --json`` for one run, with ``variant``,
+        ``planned_steps``, ``interrupted = True`` and ``interrupted_at``: the time of the last
+        recorded sample (s).
+
+    Raises
+    ------
+    ValueError
+        The recording has no scenario, one that cannot be rebuilt, or no complete sample.
+    """
+    from etpc.runner import build_run
+    from etpc.simulate import result_of_log
+    if "scenario" not in rec.metadata:
+        raise ValueError(f"{rec.path}: no /run/summary message and no scenario; not a "
+                         "recording of an etpc run")
+    try:
+        scn = rec.scenario
+    except ValueError as exc:
+        raise ValueError(f"{rec.path}: no /run/summary message, and its scenario cannot be "
+                         f"rebuilt to compute one ({exc})") from None
+    kind = _kind_of(rec.variant, scn["controller"]["kind"])
+    if kind is None:
+        raise ValueError(f"{rec.path}: no /run/summary message, and its run {rec.variant!r} "
+                         "names none of its scenario's controller kinds")
+    steps = _complete_samples(rec.messages)
+    if not steps:
+        raise ValueError(f"{rec.path}: no complete sample recorded; nothing to report")
+    log = {"k": np.arange(steps)}
+    for key, (topic, field) in _LOG_FIELDS.items():
+        values = [msg[field] for msg in rec.messages[topic][:steps]]
+        log[key] = (np.array(values, dtype=bool) if key.endswith("_sent") else
+                    np.array([[np.nan if v is None else v for v in row] for row in values],
+                             dtype=float))
+    parts = build_run(scn, kind)
+    result = result_of_log(kind, log, parts.sc_link, parts.ca_link, parts.controller, None)
+    planned = rec.metadata.get("run", {}).get("planned_steps", "")
+    return dict(result.summary, variant=kind,
+                planned_steps=int(planned) if planned.isdigit() else None,
+                interrupted=True,
+                interrupted_at=float(rec.messages["/plant/output"][steps - 1]["t"]))
+
+
+def register(subparsers: Any) -> None:
     """Add ``etpc recover`` to the ``etpc`` console script."""
     p = subparsers.add_parser(
         "recover", help="rebuild a valid MCAP file from the .part file of a killed recording",
@@ -114,7 +214,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_recover)
 
 
-def cmd_recover(args) -> None:
+def cmd_recover(args: Any) -> None:
     from etpc.cli import CliError
 
     from .outputs import OutputError, check_output_file
