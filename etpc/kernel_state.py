@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel as kn
+from . import kernel_types as kt
 
 __all__ = ["ctrl_consts", "ctrl_state", "sensor_consts", "sensor_state", "link_state",
            "log_arrays", "accumulators", "log_dict", "summary_fields", "STOP_REASONS"]
@@ -24,7 +24,7 @@ def _f(a):
 
 def ctrl_consts(ctrl):
     """:class:`~etpc.kernel.Ctrl` of an :class:`~etpc.controller.ETPController`."""
-    return kn.Ctrl(_f(ctrl.K_aug), _f(ctrl.N_r), _f(ctrl.plant.A_aug), _f(ctrl.B_tilde_aug),
+    return kt.Ctrl(_f(ctrl.K_aug), _f(ctrl.N_r), _f(ctrl.plant.A_aug), _f(ctrl.B_tilde_aug),
                    _f(ctrl.schedule.Z), _f(ctrl.schedule.AdL), _f(ctrl._M), int(ctrl.window),
                    int(ctrl._hist_len), int(ctrl.sc_bounds[1]), int(ctrl.ca_bounds[1]),
                    ctrl.applied_inputs == "acknowledged", float(ctrl.trigger.sigma),
@@ -35,7 +35,7 @@ def ctrl_state(ctrl, batch):
     """A fresh :class:`~etpc.kernel.CtrlState` (ẑ = 0, nothing sent) for ``batch`` instances."""
     plant = ctrl.plant
     nz, m = plant.n + plant.r, plant.m
-    return kn.CtrlState(np.zeros((batch, nz)), np.zeros((batch, m)), np.ones(batch, bool),
+    return kt.CtrlState(np.zeros((batch, nz)), np.zeros((batch, m)), np.ones(batch, bool),
                         np.zeros((batch, 2 * ctrl._hist_len, 2 * m)),
                         np.full(batch, ctrl.ca_bounds[1], np.int64),
                         np.full(batch, -2, np.int64), np.zeros((batch, m)),
@@ -44,11 +44,11 @@ def ctrl_state(ctrl, batch):
 
 def sensor_consts(trigger):
     """:class:`~etpc.kernel.Sensor` of the sensor's :class:`~etpc.event_trigger.EventTrigger`."""
-    return kn.Sensor(float(trigger.sigma), _f(trigger.omega))
+    return kt.Sensor(float(trigger.sigma), _f(trigger.omega))
 
 
 def sensor_state(batch, p):
-    return kn.SensorState(np.zeros((batch, p)), np.ones(batch, bool), np.zeros((batch, p + 1)))
+    return kt.SensorState(np.zeros((batch, p)), np.ones(batch, bool), np.zeros((batch, p + 1)))
 
 
 def link_state(links, steps, dim, keep=False):
@@ -61,7 +61,7 @@ def link_state(links, steps, dim, keep=False):
     ring = int(delays.max(initial=0)) + 1
     h1, h2 = (int(h) for h in first.bounds)
     n_keep = steps if keep else 0
-    return kn.LinkState(delays, loss, int(first.max_consecutive_losses), h1, h2,
+    return kt.LinkState(delays, loss, int(first.max_consecutive_losses), h1, h2,
                         np.zeros(batch, np.int64), np.full((batch, ring), -1, np.int64),
                         np.full((batch, ring), -1, np.int64), np.zeros((batch, ring), np.int64),
                         np.zeros((batch, ring, dim)),
@@ -76,7 +76,7 @@ def log_arrays(batch, steps, plant, n_state, keep):
     """:class:`~etpc.kernel.Log` of ``steps`` samples, or of none when not ``keep``."""
     N = steps if keep else 0
     f = lambda dim: np.zeros((batch, N, dim))  # noqa: E731
-    return kn.Log(f(n_state), f(plant.p), f(plant.ps), f(plant.m), f(plant.m), f(plant.m),
+    return kt.Log(f(n_state), f(plant.p), f(plant.ps), f(plant.m), f(plant.m), f(plant.m),
                   f(plant.n + plant.r), np.full((batch, N), -1, np.int64),
                   np.full((batch, N), -1, np.int64), np.zeros((batch, N), bool),
                   np.zeros((batch, N), bool), np.zeros((batch, N), bool),
@@ -85,7 +85,7 @@ def log_arrays(batch, steps, plant, n_state, keep):
 
 def accumulators(batch, tail):
     """:class:`~etpc.kernel.Acc` with a window of ``tail`` samples for the steady-state error."""
-    return kn.Acc(np.zeros(batch), np.zeros((batch, tail)), np.full(batch, -np.inf),
+    return kt.Acc(np.zeros(batch), np.zeros((batch, tail)), np.full(batch, -np.inf),
                   np.ones(batch, bool), np.zeros(batch, np.int64), np.zeros(batch, np.int64))
 
 

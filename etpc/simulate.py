@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _aot
 from . import kernel_state as ks
 from ._jit import kernel as kn
 from .network import Packet
@@ -285,8 +286,8 @@ def run_batch(controller, sensor_trigger, sc_links, ca_links, x0, r, w, divergen
     w = np.ascontiguousarray(w, dtype=float)
     r = np.ascontiguousarray(r, dtype=float)
     run = prepare_run(controller, sensor_trigger, sc_links, ca_links, steps, plant.n, keep_log)
-    kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
-                  float(divergence_bound), 0, steps, _scratch(plant))
+    _aot.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
+                    float(divergence_bound), 0, steps, _scratch(plant))
     return [result_of(kind or controller.kind, run, b, controller, r, w[b],
                     _stop_reason(run, b, plant.Ts, divergence_bound), keep_log,
                     sc_links[b].name, ca_links[b].name) for b in range(len(sc_links))]
@@ -428,8 +429,8 @@ def _run_linear(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
     chunk = 1 if needs else (_CHUNK if observers else steps)
     for k0 in range(0, steps, chunk):
         k1 = min(steps, k0 + chunk)
-        kn.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
-                      float(bound), k0, k1, scratch)
+        _aot.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
+                        float(bound), k0, k1, scratch)
         done = int(run.acc.k_done[0])
         _notify(observers, mirrors, log, k0, done)
         if run.acc.stop[0]:
