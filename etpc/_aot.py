@@ -193,8 +193,9 @@ def _load(folder: str, name: str):
     if not os.path.isdir(folder):
         return None
     modname = _module_name(folder)
-    if modname in sys.modules:
-        return getattr(sys.modules[modname], name)
+    loaded = sys.modules.get(modname)
+    if loaded is not None and os.path.dirname(loaded.__file__) == folder:
+        return getattr(loaded, name)
     try:
         with open(os.path.join(folder, "sha256")) as f:
             expected = f.read().strip()
