@@ -6,14 +6,23 @@ Measured: the compiled loop (:func:`etpc.runner.simulate_scenario`, summary only
 600 s Example 2 run (``proposed``), in process, and ``etpc simulate`` as a whole process
 (start-up, imports and the cached compiled code included). Targets: >= 1 M samples/s and
 >= 100x the naive transcription. The naive loop runs ``naive_duration`` s (its rate does not
-depend on the duration). Run: ``python benchmarks/bench_controller.py``.
+depend on the duration).
+
+Start-up: ``etpc simulate example2 --json`` (60 s) as a whole process, first with an empty cache
+(a fresh install: the loop is compiled, ahead of time, see etpc/_aot.py), then warm (best of
+``repeats``); targets <= 10 s and <= 0.5 s. The child processes keep their bytecode in
+``out/bench/pycache`` (an installed package has its .pyc files; ``PYTHONDONTWRITEBYTECODE``
+would make every start compile etpc's sources). Run: ``python benchmarks/bench_controller.py``.
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from etpc.network import ReceiverBuffer
 from etpc.reference import ReferenceController
@@ -52,6 +61,30 @@ def _timed(func):
     return time.perf_counter() - start
 
 
+#: Targets of the figures that have one (issue 10), printed next to them.
+TARGETS = {"loop_samples_per_s": ">= 1e6", "process_speedup_over_naive": ">= 100",
+           "startup_first_s": "<= 10", "startup_later_s": "<= 0.5"}
+PYCACHE = Path(__file__).resolve().parents[1] / "out" / "bench" / "pycache"
+
+
+def _child_env(**extra):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "PYTHONPYCACHEPREFIX": str(PYCACHE), **extra}
+
+
+def startup(repeats=3):
+    """Wall time of ``etpc simulate example2 --json`` with an empty cache, then warm (s)."""
+    cmd = [sys.executable, "-m", "etpc", "simulate", "example2", "--json"]
+    subprocess.run(cmd, check=True, capture_output=True, env=_child_env())  # writes the .pyc
+    with tempfile.TemporaryDirectory() as empty:
+        env = _child_env(XDG_CACHE_HOME=empty)
+        env.pop("NUMBA_CACHE_DIR", None)
+        first = _timed(lambda: subprocess.run(cmd, check=True, capture_output=True, env=env))
+        later = min(_timed(lambda: subprocess.run(cmd, check=True, capture_output=True,
+                                                  env=env)) for _ in range(repeats))
+    return {"startup_first_s": first, "startup_later_s": later}
+
+
 def measure(duration=600.0, naive_duration=20.0, repeats=3):
     """Return the figures as a dict (name -> number)."""
     over = [("controller.kind", "proposed"), ("run.duration", str(duration))]
@@ -62,8 +95,8 @@ def measure(duration=600.0, naive_duration=20.0, repeats=3):
                  for _ in range(repeats))
     cmd = [sys.executable, "-m", "etpc", "simulate", "example2",
            *(f"--set={k}={v}" for k, v in over), "--json"]
-    t_process = min(_timed(lambda: subprocess.run(cmd, check=True, capture_output=True))
-                    for _ in range(repeats))
+    t_process = min(_timed(lambda: subprocess.run(cmd, check=True, capture_output=True,
+                                                  env=_child_env())) for _ in range(repeats))
     naive = load_scenario("example2", [("controller.kind", "proposed"),
                                        ("run.duration", str(naive_duration))])
     t_naive = _timed(lambda: naive_loop(naive)) * duration / naive_duration
@@ -72,9 +105,10 @@ def measure(duration=600.0, naive_duration=20.0, repeats=3):
             "naive_samples_per_s": steps / t_naive,
             "loop_speedup_over_naive": t_naive / t_loop,
             "process_speedup_over_naive": t_naive / t_process,
-            "etpc_simulate_600s_process_s": t_process}
+            "etpc_simulate_600s_process_s": t_process, **startup(repeats)}
 
 
 if __name__ == "__main__":
     for key, value in measure().items():
-        print(f"{key:40s} {value:,.6g}")
+        target = f"(target {TARGETS[key]})" if key in TARGETS else ""
+        print(f"{key:40s} {value:>14,.6g}  {target}")

@@ -33,7 +33,6 @@ import platform
 import shutil
 import sys
 import tempfile
-from importlib import metadata
 
 import numpy as np
 
@@ -97,17 +96,26 @@ def _cpu() -> str:
             lines = [ln for ln in f if ln.startswith(("model name", "flags"))][:2]
     except OSError:
         lines = []
-    return platform.machine() + platform.processor() + "".join(lines)
+    return platform.machine() + "".join(lines)
 
 
 _ENV_DIGEST = []
 
 
+def _version_file(package: str) -> str:
+    """The digest of a package's ``_version.py`` (or ``__init__.py``), found without importing
+    it (reading distribution metadata would cost more)."""
+    origin = importlib.util.find_spec(package).origin
+    version = os.path.join(os.path.dirname(origin), "_version.py")
+    return _file_digest(version if os.path.exists(version) else origin)
+
+
 def _environment() -> str:
     """Versions and CPU the compiled code depends on (computed once per process)."""
     if not _ENV_DIGEST:
-        versions = [metadata.version(p) for p in ("numba", "llvmlite", "numpy")]
-        _ENV_DIGEST.append(f"{versions}{sys.version}{sys.implementation.cache_tag}{_cpu()}")
+        versions = [_version_file(p) for p in ("numba", "llvmlite")]
+        _ENV_DIGEST.append(f"{versions}{np.__version__}{sys.version}"
+                           f"{sys.implementation.cache_tag}{_cpu()}")
     return _ENV_DIGEST[0]
 
 
