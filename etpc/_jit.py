@@ -1,9 +1,17 @@
 """Numba set-up of the compiled loop: a user-writable cache, chosen before numba is imported.
 
-Compiled code is cached on disk (``cache=True``) so that only the first run after an install
-pays for compilation. The cache goes to ``$NUMBA_CACHE_DIR`` when the user set it, else to
-``$XDG_CACHE_HOME/etpc/numba`` (``~/.cache/etpc/numba``): an installed package may not be able
-to write next to its sources.
+Compiled code lives in :func:`cache_dir`: ``$NUMBA_CACHE_DIR`` when the user set it, else
+``$XDG_CACHE_HOME/etpc/numba`` (``~/.cache/etpc/numba``), since an installed package may not be
+able to write next to its sources. Two kinds are kept there:
+
+* numba's JIT cache (``cache=True``) of every function decorated with :func:`jit`/:func:`inner`,
+  keyed by numba itself (source file, its timestamp, argument types);
+* in ``aot/``, the ahead-of-time compiled entry points (:mod:`etpc._aot`), one folder per module,
+  named by a hash of the kernel sources, numba/llvmlite/numpy/Python versions, CPU and argument
+  types, holding the extension and its checksum. A warm run loads one of those without numba.
+
+Only the first run after an install (or after a kernel edit) pays for compilation; either kind
+may be deleted at any time (a stale entry is never used again, a bad one is rebuilt).
 """
 
 from __future__ import annotations
