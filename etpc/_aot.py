@@ -183,12 +183,15 @@ class Entry:
         fn = _load(folder, self.name)
         if fn is not None or os.path.exists(folder + ".failed"):
             return fn
-        os.makedirs(aot_dir(), exist_ok=True)
-        with _Lock(folder + ".lock"):
-            fn = _load(folder, self.name)  # another process may have built it meanwhile
-            if fn is None and not os.path.exists(folder + ".failed"):
-                _build(self, folder, args)
-                fn = _load(folder, self.name)
+        try:
+            os.makedirs(aot_dir(), exist_ok=True)
+            with _Lock(folder + ".lock"):
+                fn = _load(folder, self.name)  # another process may have built it meanwhile
+                if fn is None and not os.path.exists(folder + ".failed"):
+                    _build(self, folder, args)
+                    fn = _load(folder, self.name)
+        except OSError:  # a cache folder we cannot write: the JIT dispatcher serves
+            return None
         return fn
 
 

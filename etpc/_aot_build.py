@@ -8,9 +8,11 @@ the AOT path run the same LLVM code on the same machine.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import os
 import shutil
+import sys
 import tempfile
 import threading
 import warnings
@@ -33,17 +35,16 @@ def build(module: str, name: str, args: tuple, out_dir: str, module_name: str) -
         from numba.pycc import CC
 
     class ParallelCC(CC):
-        """pycc, compiling its C helpers on a thread while LLVM compiles the kernel (the C
-        compiler runs in a subprocess and LLVM releases the GIL: on 2 cores the helpers cost
-        no wall time)."""
+        """pycc, taking its C helpers from the cache, or compiling them on a thread while LLVM
+        compiles the kernel (the C compiler runs in a subprocess and LLVM releases the GIL: on
+        2 cores the helpers cost no wall time)."""
 
         def compile(self):
-            scratch = tempfile.mkdtemp(dir=out_dir, prefix=".mixins-")
             box = {}
 
             def helpers():
                 try:
-                    box["objects"] = CC._compile_mixins(self, scratch)
+                    box["objects"] = _helper_objects(self, CC, os.path.dirname(out_dir))
                 except BaseException as exc:  # re-raised in the main thread
                     box["error"] = exc
             self._helpers = threading.Thread(target=helpers, daemon=True)
@@ -53,7 +54,6 @@ def build(module: str, name: str, args: tuple, out_dir: str, module_name: str) -
                 super().compile()
             finally:
                 self._helpers.join()
-                shutil.rmtree(scratch, ignore_errors=True)
 
         def _compile_mixins(self, build_dir):
             self._helpers.join()
@@ -69,3 +69,36 @@ def build(module: str, name: str, args: tuple, out_dir: str, module_name: str) -
     cc.export(name, types.void(*[numba.typeof(a) for a in args]))(dispatcher.py_func)
     cc.compile()
     return os.path.join(out_dir, cc.output_file)
+
+
+def _helper_objects(cc, base, cache: str) -> list[str]:
+    """pycc's C helpers (its module template and numba's helper library, the same for every
+    kernel) as object files, compiled once per numba, Python and compiler flags into
+    ``cache/helpers-<digest>/`` and reused by every later build."""
+    sources = cc._get_mixin_sources()
+    text = repr((sources, cc._get_mixin_defines(), cc._get_extra_cflags(), sys.version,
+                 os.environ.get("CC"), os.environ.get("CFLAGS")))
+    digest = hashlib.sha256(text.encode())
+    for path in sources:
+        with open(path, "rb") as f:
+            digest.update(f.read())
+    folder = os.path.join(cache, f"helpers-{digest.hexdigest()[:20]}")
+    listing = os.path.join(folder, "objects")
+    if not os.path.exists(listing):
+        tmp = tempfile.mkdtemp(dir=cache, prefix=".helpers-")
+        try:
+            objects = base._compile_mixins(cc, tmp)
+            with open(os.path.join(tmp, "objects"), "w") as f:
+                f.write("\n".join(os.path.relpath(o, tmp) for o in objects))
+            try:
+                os.replace(tmp, folder)
+            except OSError:  # another process put them there first
+                if not os.path.exists(listing):
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    with open(listing) as f:
+        objects = [os.path.join(folder, name) for name in f.read().split("\n")]
+    if not all(os.path.exists(o) for o in objects):
+        raise OSError(f"{folder}: object files missing (delete the folder)")
+    return objects
