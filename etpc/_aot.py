@@ -196,7 +196,9 @@ class Entry:
 
 
 def _module_name(folder: str) -> str:
-    return "_etpc_aot_" + os.path.basename(folder).replace("-", "_")
+    """The extension's name: the entry's, the same for every key (pycc's C helpers, compiled
+    once, carry it); folders tell the modules apart."""
+    return "_etpc_aot_" + os.path.basename(folder).rsplit("-", 1)[0]
 
 
 def _load(folder: str, name: str):

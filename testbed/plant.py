@@ -25,8 +25,13 @@ import os
 
 import numpy as np
 
+from etpc._aot import Entry
+
 from . import loop
 from .model import TestbedError, compile_model, steps_per_sample
+
+#: :func:`testbed.loop.run_hover`, served ahead-of-time compiled (:mod:`etpc._aot`).
+_RUN_HOVER = Entry("etpc.testbed.loop", "run_hover")
 
 __all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant",
            "MOTORS", "JOINTS"]
@@ -54,7 +59,7 @@ def motor_voltage(v, dead_zone, saturation):
     >>> [motor_voltage(v, 0.5, 10.0) for v in (0.3, -12.0, 2.0)]
     [0.0, -10.0, 2.0]
     """
-    return float(loop.motor(float(v), float(dead_zone), float(saturation)))
+    return float(loop.motor.py_func(float(v), float(dead_zone), float(saturation)))
 
 
 def encoder_count(angle, counts):
@@ -76,7 +81,7 @@ def quantize(angle, counts):
     >>> round(quantize(0.001, 8192), 6)
     0.000767
     """
-    return float(loop.quantize(float(angle), float(counts)))
+    return float(loop.quantize.py_func(float(angle), float(counts)))
 
 
 class Mixer:
@@ -96,7 +101,7 @@ class Mixer:
         self.bias = float(bias)
 
     def voltages(self, u, pitch, yaw):
-        return loop.mix(self.scale, self.bias, float(u), float(pitch), float(yaw))
+        return loop.mix.py_func(self.scale, self.bias, float(u), float(pitch), float(yaw))
 
 
 def axis_gains(model):
@@ -290,9 +295,12 @@ class HoverPlant:
     def run_samples(self, kernel_args, w, r, bound, k0, k1, b=0, hover_state=None):
         """Samples k0..k1−1 in the compiled loop (row b of the kernel's tuples); returns the
         stop reason, or None."""
+        # A single run takes the ahead-of-time compiled loop (no numba runtime to load); a
+        # batch's members run on threads, and only numba's dispatcher releases the GIL.
         hs = self.hover_state if hover_state is None else hover_state
-        loop.run_hover(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound),
-                       k0, k1, np.zeros((2, 1)))
+        run = _RUN_HOVER if hover_state is None else loop.run_hover
+        run(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound), k0, k1,
+            np.zeros((2, 1)))
         acc = kernel_args[-1]
         self._k = int(acc.k_done[b])
         if not acc.stop[b]:
