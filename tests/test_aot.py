@@ -111,3 +111,23 @@ def test_warm_simulate_does_not_import_numba(monkeypatch):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={**os.environ, "ETPC_AOT": "1"}).stdout
     assert out.strip() == "[]"
+
+
+def test_testbed_aot_equals_jit_bit_for_bit(monkeypatch):
+    pytest.importorskip("mujoco")
+    plant = importlib.import_module("etpc.testbed.plant")
+    from etpc.testbed.experiments import simulate_testbed
+    scn = load_scenario("experiment1", [("run.duration", "10")])
+    runs = []
+    for aot in ("1", "0"):
+        monkeypatch.setenv("ETPC_AOT", aot)
+        entry = _aot.Entry("etpc.testbed.loop", "run_hover")
+        monkeypatch.setattr(plant, "_RUN_HOVER", entry)
+        runs.append(simulate_testbed(scn, "proposed"))
+        assert all(fn is not entry.jit() for fn in entry._by_key.values())
+        assert bool(entry._by_key) == (aot == "1")
+    by_aot, by_jit = runs
+    assert by_aot.summary == by_jit.summary
+    assert {"motors", "joints", "y", "u_applied"} <= by_aot.log.keys() == by_jit.log.keys()
+    for name, column in by_aot.log.items():
+        np.testing.assert_array_equal(column, by_jit.log[name], err_msg=name)
