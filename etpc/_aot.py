@@ -75,6 +75,8 @@ def type_key(value) -> str | None:
         if None in parts:
             return None
         cls = type(value)
+        if cls is not tuple and not hasattr(cls, "_fields"):
+            return None  # a tuple subclass numba would not type as a named tuple
         name = "" if cls is tuple else f"{cls.__module__}.{cls.__qualname__}{cls._fields}"
         return f"{name}({','.join(parts)})"
     if type(value) in (bool, int, float, np.float64, np.int64, np.bool_):
@@ -91,11 +93,16 @@ def _file_digest(path: str) -> str:
 
 def _cpu() -> str:
     """What identifies the host's instruction set (the modules are built for it)."""
+    lines = []
     try:
         with open("/proc/cpuinfo") as f:
-            lines = [ln for ln in f if ln.startswith(("model name", "flags"))][:2]
+            for line in f:  # the first processor's lines are enough
+                if line.startswith(("model name", "flags")):
+                    lines.append(line)
+                if len(lines) == 2:
+                    break
     except OSError:
-        lines = []
+        pass
     return platform.machine() + "".join(lines)
 
 

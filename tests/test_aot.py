@@ -59,6 +59,10 @@ def test_type_key_tells_layouts_and_scalars_apart():
     assert _aot.type_key(readonly) != _aot.type_key(a)
     assert _aot.type_key(simulate.Signals) is None and _aot.type_key((1, "x")) is None
 
+    class Pair(tuple):
+        pass
+    assert _aot.type_key(Pair((1, 2))) is None
+
 
 def _built_folder(monkeypatch):
     """A folder of the run_linear module built for example 2's types (built if need be)."""
