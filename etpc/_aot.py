@@ -33,6 +33,8 @@ import platform
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -54,7 +56,7 @@ def aot_dir() -> str:
     return os.path.join(cache_dir(), "aot")
 
 
-def type_key(value) -> str | None:
+def type_key(value: object) -> str | None:
     """A string naming the numba type ``value`` would get, computed without numba; None for
     a value this module does not handle (the JIT dispatcher then runs).
 
@@ -106,7 +108,7 @@ def _cpu() -> str:
     return platform.machine() + "".join(lines)
 
 
-_ENV_DIGEST = []
+_ENV_DIGEST: list[str] = []
 
 
 def _version_file(package: str) -> str:
@@ -152,7 +154,7 @@ class Entry:
     def __repr__(self) -> str:
         return f"Entry({self.module}.{self.name})"
 
-    def __call__(self, *args) -> None:
+    def __call__(self, *args: Any) -> None:
         last = self._last
         if last is not None and len(args) == len(last[0]) and all(
                 a is b or (type(a) is type(b) and type(a) in (int, float, bool))
@@ -162,11 +164,11 @@ class Entry:
         self._last = (args, fn)
         return fn(*args)
 
-    def jit(self):
+    def jit(self) -> Callable[..., None]:
         """The numba dispatcher (imports numba)."""
         return getattr(importlib.import_module(self.module), self.name)
 
-    def function(self, args: tuple):
+    def function(self, args: tuple) -> Callable[..., None]:
         """What runs for these arguments: the AOT function, built if need be, else the JIT
         dispatcher."""
         key = type_key(args) if enabled() else None
