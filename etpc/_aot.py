@@ -1,7 +1,7 @@
 """Ahead-of-time compiled entry points of the loop, loaded without importing numba.
 
 An :class:`Entry` stands for one compiled function that Python calls (``etpc.kernel``'s
-``run_linear``, the test-bed's ``run_hover``). Called, it runs the function from an extension
+``run_linear``; an upper layer declares its own). Called, it runs the function from an extension
 module that numba's ``pycc`` built for exactly these argument types, so a warm process pays
 for neither numba's import nor its dispatcher (about 1 s of a 2 s ``etpc simulate``).
 
@@ -15,7 +15,7 @@ for neither numba's import nor its dispatcher (about 1 s of a 2 s ``etpc simulat
   folders are never used again and the whole ``aot`` folder may be deleted at any time.
 * **Built** on the first call with a new key, in this process (:mod:`etpc._aot_build`), in a
   temporary folder renamed into place (a file lock keeps concurrent processes from building
-  the same module twice).
+  the same module twice); pycc's C helpers are compiled once into ``aot/helpers-<digest>/``.
 * **Falls back** to the JIT dispatcher (same rules, same arithmetic: the results are bit for
   bit those of the AOT code) when ``ETPC_AOT=0``, when an argument has no key, or when the
   module cannot be built (no C compiler...; recorded in ``<folder>.failed`` so later runs do
