@@ -199,6 +199,8 @@ class Entry:
                 if fn is None and not os.path.exists(folder + ".failed"):
                     _build(self, folder, args)
                     fn = _load(folder, self.name)
+                    if fn is None and not os.path.exists(folder + ".failed"):
+                        _failed(folder, "the module built does not import")
         except OSError:  # a cache folder we cannot write: the JIT dispatcher serves
             return None
         return fn
@@ -255,13 +257,20 @@ def _build(entry: Entry, folder: str, args: tuple) -> None:
             f.write(_file_digest(path))
         os.replace(tmp, folder)
     except Exception as exc:  # no compiler, pycc gone...: the JIT dispatcher serves
-        with open(os.path.join(tmp, "failed"), "w") as f:
-            f.write(f"{type(exc).__name__}: {exc}\n")
-        os.replace(os.path.join(tmp, "failed"), folder + ".failed")
-        print(f"etpc: could not compile {entry.name} ahead of time ({type(exc).__name__}: "
-              f"{exc}); using numba's JIT (see {folder}.failed)", file=sys.stderr)
+        _failed(folder, f"{type(exc).__name__}: {exc}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _failed(folder: str, why: str) -> None:
+    """Record that the module of ``folder`` cannot be had (later runs take the JIT at once)."""
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(folder), prefix=".failed-")
+    with os.fdopen(fd, "w") as f:
+        f.write(why + "\n")
+    os.replace(tmp, folder + ".failed")
+    name = os.path.basename(folder).rsplit("-", 1)[0]
+    print(f"etpc: could not compile {name} ahead of time ({why}); using numba's JIT "
+          f"(see {folder}.failed)", file=sys.stderr)
 
 
 class _Lock:

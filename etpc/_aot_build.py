@@ -55,6 +55,11 @@ def build(module: str, name: str, args: tuple, out_dir: str, module_name: str) -
             finally:
                 self._helpers.join()
 
+        def _get_extra_cflags(self):
+            # The helpers only box and unbox the arguments of one call: optimising them
+            # harder, or keeping debug information, would double the C compiler's time.
+            return super()._get_extra_cflags() + (["-O1", "-g0"] if os.name == "posix" else [])
+
         def _compile_mixins(self, build_dir):
             self._helpers.join()
             if "error" in self._box:

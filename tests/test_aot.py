@@ -135,3 +135,24 @@ def test_testbed_aot_equals_jit_bit_for_bit(monkeypatch):
     assert {"motors", "joints", "y", "u_applied"} <= by_aot.log.keys() == by_jit.log.keys()
     for name, column in by_aot.log.items():
         np.testing.assert_array_equal(column, by_jit.log[name], err_msg=name)
+
+
+def test_a_build_that_does_not_import_is_not_retried(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+
+    def broken_build(module, name, args, out_dir, module_name):
+        path = os.path.join(out_dir, module_name + ".so")
+        with open(path, "wb") as f:
+            f.write(b"not a shared object")
+        return path
+    monkeypatch.setattr(_aot_build, "build", broken_build)
+    entry = _fresh()
+    _runs(entry, monkeypatch)
+    (key,) = entry._by_key
+    assert entry._by_key[key] is entry.jit()
+    assert os.path.exists(entry.folder(key) + ".failed")
+    assert "does not import" in capsys.readouterr().err
+    monkeypatch.setattr(_aot_build, "build", None)  # a second process would not build again
+    again = _fresh()
+    _runs(again, monkeypatch)
+    assert again._by_key[key] is again.jit()
