@@ -8,7 +8,8 @@ for neither numba's import nor its dispatcher (about 1 s of a 2 s ``etpc simulat
 * **Where.** ``<cache_dir()>/aot/<name>-<digest>/`` (:func:`etpc._jit.cache_dir`: a folder the
   user can write, not site-packages), holding the module and the SHA-256 of its bytes.
 * **Key.** ``digest`` hashes the sources of the compiled code (the entry's ``sources``), the
-  numba, llvmlite and Python versions, the CPU (the code is built for the host's) and the
+  numba, llvmlite and Python versions, numba's code-generation settings (``NUMBA_OPT``,
+  ``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``), the CPU (the code is built for the host's) and the
   argument types (:func:`type_key`: dtype, ndim, layout and writability of each array, the
   class and fields of each named tuple, the type of each scalar), all read without numba.
   Editing a kernel, upgrading numba or passing other types selects another folder; stale
@@ -123,8 +124,9 @@ def _environment() -> str:
     """Versions and CPU the compiled code depends on (computed once per process)."""
     if not _ENV_DIGEST:
         versions = [_version_file(p) for p in ("numba", "llvmlite")]
+        codegen = [os.environ.get(f"NUMBA_{v}") for v in ("OPT", "CPU_NAME", "CPU_FEATURES")]
         _ENV_DIGEST.append(f"{versions}{np.__version__}{sys.version}"
-                           f"{sys.implementation.cache_tag}{_cpu()}")
+                           f"{sys.implementation.cache_tag}{_cpu()}{codegen}")
     return _ENV_DIGEST[0]
 
 
