@@ -403,7 +403,9 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
         ``on_sample`` is called for each sample of a chunk of up to 512 once the chunk has
         run (the log rows and packets up to k are in place; an observer that raises ends the
         run at the end of its chunk); other plants call it as each sample is done, as do
-        test-bed runs that observers watch.
+        test-bed runs that observers watch. When every observer declares
+        ``needs_log = False`` (a progress bar, a saver of the finished result), ``on_sample``
+        is called once per chunk, with the chunk's last k.
     kind : str, optional
         Label of the run (default: the controller's kind).
     keep_log : bool
@@ -473,9 +475,13 @@ def _live_log(run, r, w, Ts):
 
 
 def _notify(observers, mirrors, log, k0, k1):
-    if not observers:  # nobody looks in between: the packets of the whole span at once
+    if not any(getattr(obs, "needs_log", True) for obs in observers):
+        # nobody reads the samples in between: the packets of the whole span at once, and
+        # observers that count (a progress bar) hear of its last sample
         for mirror in mirrors:
             mirror.upto(k1)
+        for obs in observers if k1 > k0 else ():
+            obs.on_sample(k1 - 1, log)
         return
     for k in range(k0, k1):
         for mirror in mirrors:

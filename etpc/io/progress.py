@@ -90,7 +90,7 @@ class ProgressObserver:
         self.bar = progress_bar(signals.steps, self.desc, self.quiet, self.stream, self.delay)
 
     def on_sample(self, k, log):
-        self.bar.update(1)
+        self.bar.update(k + 1 - self.bar.n)  # called per sample, or per chunk with its last k
 
     def on_close(self, result):
         if self.bar is not None:
