@@ -27,17 +27,24 @@ import numpy as np
 
 from etpc._aot import Entry
 
-from . import loop
+from . import hover_rules as hr
 from .model import TestbedError, compile_model, steps_per_sample
 
-#: :func:`testbed.loop.run_hover`, served ahead-of-time compiled (:mod:`etpc._aot`).
-_RUN_HOVER = Entry("etpc.testbed.loop", "run_hover")
+#: :func:`testbed.loop.run_hover`, served ahead-of-time compiled (:mod:`etpc._aot`); the
+#: compiled :mod:`testbed.loop` (and numba) is imported only for the JIT paths.
+_RUN_HOVER = Entry("etpc.testbed.loop", "run_hover", sources=("etpc.testbed.hover_rules",))
 
 __all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant",
            "MOTORS", "JOINTS"]
 
 MOTORS = ("front", "back", "left", "right")
 JOINTS = ("yaw", "pitch", "roll")
+
+
+def _loop():
+    """The compiled sample (:mod:`testbed.loop`, which imports numba), on first need."""
+    from . import loop
+    return loop
 
 
 def motor_voltage(v, dead_zone, saturation):
@@ -59,7 +66,7 @@ def motor_voltage(v, dead_zone, saturation):
     >>> [motor_voltage(v, 0.5, 10.0) for v in (0.3, -12.0, 2.0)]
     [0.0, -10.0, 2.0]
     """
-    return float(loop.motor.py_func(float(v), float(dead_zone), float(saturation)))
+    return float(hr.motor(float(v), float(dead_zone), float(saturation)))
 
 
 def encoder_count(angle, counts):
@@ -81,7 +88,7 @@ def quantize(angle, counts):
     >>> round(quantize(0.001, 8192), 6)
     0.000767
     """
-    return float(loop.quantize.py_func(float(angle), float(counts)))
+    return float(hr.quantize(float(angle), float(counts)))
 
 
 class Mixer:
@@ -101,7 +108,7 @@ class Mixer:
         self.bias = float(bias)
 
     def voltages(self, u, pitch, yaw):
-        return loop.mix.py_func(self.scale, self.bias, float(u), float(pitch), float(yaw))
+        return hr.mix(self.scale, self.bias, float(u), float(pitch), float(yaw))
 
 
 def axis_gains(model):
@@ -209,7 +216,7 @@ class HoverPlant:
         # critically damped PD on the encoder angle: kp = ω²/b, kd = 2ω/b
         self._hold = {axis: (self._qadr[axis], w * w / b, 2 * w / b)
                       for axis, b in self.hold_gains.items()}
-        self._setpoints = {axis: loop.setpoint_arrays(tb[f"{axis}_steps"])
+        self._setpoints = {axis: hr.setpoint_arrays(tb[f"{axis}_steps"])
                            for axis in ("pitch", "yaw")}
         self._k = 0
         if x0 is not None:
@@ -223,7 +230,7 @@ class HoverPlant:
                      for name in ("QPOS", "QVEL", "QACC")}
         mujoco.mj_forward(self.model, self.data)
         hold = {axis: self._hold.get(axis, (-1, 0.0, 0.0)) for axis in ("pitch", "yaw")}
-        self.hover = loop.Hover(float(self.counts), float(self.mixer.scale),
+        self.hover = hr.Hover(float(self.counts), float(self.mixer.scale),
                                 float(self.mixer.bias), float(self.dead_zone),
                                 float(self.saturation), self.Ts, float(self.roll_range),
                                 self._roll_q, self._roll_v, int(hold["pitch"][0]),
@@ -236,9 +243,9 @@ class HoverPlant:
         self._y, self._y_s = np.zeros(1), np.zeros(1)
 
     def new_state(self, batch: int, steps: int = 0):
-        """A :class:`testbed.loop.HoverState` for ``batch`` instances (filled by :meth:`bind`),
-        logging the telemetry of ``steps`` samples (0: none)."""
-        return loop.HoverState(np.zeros((batch, 2)), np.zeros((batch, 4)),
+        """A :class:`testbed.hover_rules.HoverState` for ``batch`` instances (filled by
+        :meth:`bind`), logging the telemetry of ``steps`` samples (0: none)."""
+        return hr.HoverState(np.zeros((batch, 2)), np.zeros((batch, 4)),
                                np.zeros((batch, steps, 4)), np.zeros((batch, steps, 3)))
 
     def bind(self, hover_state, b):
@@ -258,14 +265,14 @@ class HoverPlant:
 
     def output(self):
         """(y_k, y_s,k): roll as the encoder reports it, and the true roll (rad)."""
-        loop.hover_output(self.hover, self.data.qpos, self._y, self._y_s)
-        loop.hover_record(self.hover, self.hover_state, 0, self._k, self.data.qpos)
+        _loop().hover_output(self.hover, self.data.qpos, self._y, self._y_s)
+        _loop().hover_record(self.hover, self.hover_state, 0, self._k, self.data.qpos)
         return self._y.copy(), self._y_s.copy()
 
     def advance(self, u_applied, w):
         """Hold the voltages of command ``u_applied + w`` (V) over one sample."""
         u = float(np.ravel(u_applied)[0]) + float(np.ravel(w)[0])
-        loop.hover_command(self.hover, self.hover_state, 0, self._k, self.data.qpos, u,
+        _loop().hover_command(self.hover, self.hover_state, 0, self._k, self.data.qpos, u,
                            self.data.ctrl)
         self._mj_step(self.model, self.data, self.nstep)
         self._k += 1
@@ -298,7 +305,7 @@ class HoverPlant:
         # A single run takes the ahead-of-time compiled loop (no numba runtime to load); a
         # batch's members run on threads, and only numba's dispatcher releases the GIL.
         hs = self.hover_state if hover_state is None else hover_state
-        run = _RUN_HOVER if hover_state is None else loop.run_hover
+        run = _RUN_HOVER if hover_state is None else _loop().run_hover
         run(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound), k0, k1,
             np.zeros((2, 1)))
         acc = kernel_args[-1]

@@ -156,3 +156,17 @@ def test_a_build_that_does_not_import_is_not_retried(monkeypatch, tmp_path, caps
     again = _fresh()
     _runs(again, monkeypatch)
     assert again._by_key[key] is again.jit()
+
+
+def test_warm_testbed_run_does_not_import_numba(tmp_path):
+    pytest.importorskip("mujoco")
+    code = ("import sys, contextlib, io\n"
+            "from etpc.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    main(['testbed', 'experiment1', '--set', 'controller.kind=proposed',\n"
+            "          '--set', 'run.duration=1', '--json', '--quiet'])\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))\n")
+    env = {**os.environ, "ETPC_AOT": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True, env=env, cwd=tmp_path).stdout for _ in range(2)]
+    assert outs[1].strip() == "[]"  # the first run may have built the module, the second not
