@@ -8,6 +8,8 @@ Modules
 schema       the ``[testbed]`` scenario section and the built-in experiments
 model        finding, editing and loading the MJCF of ``models/``
 plant        the plant as the hardware presents it (mixer, motors, encoders, local loops)
+hover_rules  the Hover's constants and scalar rules in plain Python (no numba)
+loop         the test-bed sample compiled (numba): encoders, local loops, MuJoCo steps
 identify     least-squares identification of the roll model
 experiments  variants of a scenario and their runs through ``etpc``'s closed loop
 metrics      roll-tracking figures (settling time, overshoot, IAE, ...)
