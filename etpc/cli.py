@@ -152,12 +152,10 @@ def violations_after_loss(result) -> int:
     """
     log, count = result.log, 0
     for name in ("sc", "ca"):
-        link = getattr(result, f"{name}_link", None)
-        packets = getattr(link, "packets", None)
-        if not packets:
-            continue
         k = np.flatnonzero(log[f"violation_{name}"])
-        if not k.size:
+        packets = getattr(getattr(result, f"{name}_link", None), "packets", None) \
+            if k.size else None  # read only when needed: a run's packets are built on read
+        if not packets:
             continue
         stamps = np.array([p.timestamp for p in packets])
         lost = np.array([p.lost for p in packets])

@@ -363,8 +363,9 @@ class Link:
         self.delays = np.zeros(0, dtype=np.int64)
         self.loss_draws = np.zeros(0, dtype=bool)
         self._extend(self.block)
-        self.packets: list[Packet] = []
+        self._packets: list[Packet] = []
         self._send_steps: list[int] = []
+        self._pending = None  # fills in the packets of a compiled run on first read
         self._in_flight: dict[int, list[Packet]] = {}
         self._run_of_losses = 0
 
@@ -400,6 +401,19 @@ class Link:
         return self.delays[:steps], self.loss_draws[:steps]
 
     @property
+    def packets(self) -> list[Packet]:
+        """Every packet sent so far, in send order. After a compiled run they are built from
+        its send logs when first read (:func:`etpc.simulate.closed_loop`)."""
+        if self._pending is not None:
+            fill, self._pending = self._pending, None
+            fill()
+        return self._packets
+
+    def defer_packets(self, fill) -> None:
+        """Have ``fill()`` append the rest of this run's packets when they are first read."""
+        self._pending = fill
+
+    @property
     def transmissions(self):
         return len(self.packets)
 
@@ -419,7 +433,7 @@ class Link:
                                    self.max_consecutive_losses))
         self._run_of_losses = self._run_of_losses + 1 if lost else 0
         pkt = Packet(k, payload, None if lost else k + int(self.delays[k]))
-        self.packets.append(pkt)
+        self._packets.append(pkt)
         self._send_steps.append(k)
         if not lost:
             self._in_flight.setdefault(pkt.arrival, []).append(pkt)
@@ -437,6 +451,7 @@ class Link:
         by k − h_2 that has not arrived (rule (5), :func:`etpc.kernel.violates`).
         """
         h1, h2 = self.bounds
+        self.packets  # noqa: B018  (a deferred run's sends are in place once it is read)
         sends = np.asarray(self._send_steps, dtype=np.int64)
         upto = np.searchsorted(sends, k - h2, side="right")
         last = int(sends[upto - 1]) if upto else -1

@@ -277,7 +277,8 @@ def result_of_log(kind: str, log: dict, sc_link, ca_link, controller,
     log["violation_sc"], log["violation_ca"] = run.lg.violation_sc[0], run.lg.violation_ca[0]
     mirrors = [_PacketMirror(sc_link, run.sc, np.asarray(log["y"], dtype=float)[None]),
                _PacketMirror(ca_link, run.ca, np.asarray(log["u"], dtype=float)[None])]
-    _notify((), mirrors, log, 0, steps)
+    for mirror in mirrors:
+        mirror.upto(steps)
     return SimResult(kind, log, summary(kind, run, 0, plant.Ts, controller, stop_reason),
                      sc_link, ca_link, controller, stop_reason)
 
@@ -364,7 +365,7 @@ class _PacketMirror:
             lost = bool(lk.lost[0, k])
             pkt = Packet(k, self.payload_log[0, k].copy(), None if lost else
                          k + int(lk.delays[0, k]))
-            self.link.packets.append(pkt)
+            self.link._packets.append(pkt)
             self.link._send_steps.append(k)
             if not lost:
                 self.by_arrival.setdefault(pkt.arrival, []).append(pkt)
@@ -453,9 +454,10 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     finally:
         result = result_of(kind or controller.kind, run, 0, controller, r, w[0], stop_reason,
                          keep_log, sc_link.name, ca_link.name)
-        if keep_log:  # the links' packets, as the Link API has them
-            for mirror in mirrors:
-                mirror.upto(int(run.acc.k_done[0]))
+        if keep_log:  # the links' packets, as the Link API has them, built when first read
+            done = int(run.acc.k_done[0])
+            for link, mirror in zip((sc_link, ca_link), mirrors):
+                link.defer_packets(lambda m=mirror: m.upto(done))
             result.sc_link, result.ca_link = sc_link, ca_link
         for obs in observers:
             obs.on_close(result)
@@ -476,10 +478,8 @@ def _live_log(run, r, w, Ts):
 
 def _notify(observers, mirrors, log, k0, k1):
     if not any(getattr(obs, "needs_log", True) for obs in observers):
-        # nobody reads the samples in between: the packets of the whole span at once, and
-        # observers that count (a progress bar) hear of its last sample
-        for mirror in mirrors:
-            mirror.upto(k1)
+        # nobody reads the samples in between: observers that count (a progress bar) hear of
+        # the span's last sample, and the packets wait until someone reads them
         for obs in observers if k1 > k0 else ():
             obs.on_sample(k1 - 1, log)
         return

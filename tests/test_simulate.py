@@ -74,3 +74,24 @@ def test_bound_violations_are_reported():
                                      ("network.sc.delay", "[1, 30]"),
                                      ("network.sc.bounds", "[1, 17]")])
     assert simulate_scenario(scn, "proposed").summary["sc_violations"] > 0
+
+
+def test_a_runs_packets_agree_with_its_log_and_summary():
+    """The packet objects of a compiled run (built from its send logs when first read) are
+    the sends of the log, with the summary's losses and disorder."""
+    import numpy as np
+
+    from etpc.runner import simulate_scenario
+    from etpc.scenario import load_scenario
+    scn = load_scenario("example2", [("run.duration", "20"), ("controller.kind", "proposed"),
+                                     ("network.sc.loss", '{kind = "bernoulli", p = 0.2}'),
+                                     ("network.sc.max_consecutive_losses", "3")])
+    res = simulate_scenario(scn, "proposed", keep_log=True)
+    for name in ("sc", "ca"):
+        link = getattr(res, f"{name}_link")
+        stamps = [p.timestamp for p in link.packets]
+        assert stamps == np.flatnonzero(res.log[f"{name}_sent"]).tolist()
+        assert link.transmissions == res.summary[f"{name}_transmissions"]
+        assert link.lost == res.summary[f"{name}_lost"]
+        assert link.disorder == res.summary[f"{name}_disorder"]
+    assert res.summary["sc_lost"] > 0 and res.summary["ca_disorder"] > 0
