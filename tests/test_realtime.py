@@ -19,6 +19,7 @@ import pytest
 from etpc.realtime import packets as pk
 from etpc.realtime.experiment import run_realtime
 from etpc.realtime.trace import realtime_scenario
+from etpc.runner import links_from
 from etpc.scenario import load_scenario
 
 pytest.importorskip("mujoco")
@@ -135,7 +136,8 @@ def test_killed_controller_trips_the_watchdog(tmp_path):
             killed["ns"] = time.monotonic_ns()
             procs["controller"].kill()
 
-    run = run_realtime(_scenario(6.0), "proposed", tmp_path, simulate_testbed, speed=SPEED,
+    scn = _scenario(6.0)
+    run = run_realtime(scn, "proposed", tmp_path, simulate_testbed, speed=SPEED,
                        on_started=_in_background(kill))
     block = run.result.summary["realtime"]
     pmeta = run.runs["plant"].report[0]
@@ -149,8 +151,12 @@ def test_killed_controller_trips_the_watchdog(tmp_path):
     first = block["watchdog_events"][0]["k"]
     silence = pmeta["watchdog_samples"]
     assert silence == 10
-    # and within one more sample (the shim's hop, under load) of the controller's last datagram
-    assert k_last < first <= k_last + silence + 2
+    # and within one more sample (the shim's hop, under load) of the last arrival the
+    # controller's datagrams allow: the CA link holds each for its delay (drawn per send
+    # instant from the seed; experiment 1's reach 10 samples)
+    ca_link = links_from(realtime_scenario(scn, "proposed"))[1]
+    latest = max(j + int(ca_link.delays[j]) for j in range(int(k_last) + 1))
+    assert k_last < first <= latest + silence + 2
     # the actuator acts within 100 ms + one sample of the last datagram it heard
     heard = block["watchdog_events"][0]["last_heard_ns"]
     gap = (pmeta["epoch_ns"] + first * pmeta["period_ns"] - heard) / pmeta["period_ns"]
