@@ -57,13 +57,19 @@ for _ in range(int(round(float(sys.argv[2]) / 0.001))):
 """
 
 
-def processes(duration):
-    """Wall seconds of two whole processes for ``duration`` simulated s: ``etpc testbed
-    experiment1 --set controller.kind=proposed --json`` and the bare loop script."""
+def processes(duration, repeats=3):
+    """Wall seconds of two whole processes for ``duration`` simulated s, each the best of
+    ``repeats`` (alternating): ``etpc testbed experiment1 --set controller.kind=proposed
+    --json`` and the bare loop script."""
     def timed(cmd):
         start = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True)
         return time.perf_counter() - start
+    pairs = [_pair(timed, duration) for _ in range(repeats)]
+    return min(p[0] for p in pairs), min(p[1] for p in pairs)
+
+
+def _pair(timed, duration):
     etpc = timed([sys.executable, "-m", "etpc", "testbed", "experiment1",
                   "--set", "controller.kind=proposed", "--set", f"run.duration={duration}",
                   "--json"])
@@ -80,7 +86,7 @@ def measure(repeats=3, duration=60.0, batch=16, process_duration=1200.0):
     t_single = _best(lambda: simulate_testbed(scn, "proposed"), repeats)
     seeds = [load_scenario("experiment1", over + [("run.seed", str(s))]) for s in range(batch)]
     t_batch = _best(lambda: simulate_testbed_batch(seeds, "proposed", threads=1), repeats)
-    etpc_process, bare_process = processes(process_duration)
+    etpc_process, bare_process = processes(process_duration, repeats)
     return {"process_etpc_testbed_1200s_s": etpc_process,
             "process_bare_mj_step_1200s_s": bare_process,
             "process_speedup_over_bare_mj_step": bare_process / etpc_process,
