@@ -404,10 +404,14 @@ class Link:
     def packets(self) -> list[Packet]:
         """Every packet sent so far, in send order. After a compiled run they are built from
         its send logs when first read (:func:`etpc.simulate.closed_loop`)."""
+        self._settle()
+        return self._packets
+
+    def _settle(self):
+        """Build a deferred run's packets (and its send steps) now."""
         if self._pending is not None:
             fill, self._pending = self._pending, None
             fill()
-        return self._packets
 
     def defer_packets(self, fill) -> None:
         """Have ``fill()`` append the rest of this run's packets when they are first read."""
@@ -451,7 +455,7 @@ class Link:
         by k − h_2 that has not arrived (rule (5), :func:`etpc.kernel.violates`).
         """
         h1, h2 = self.bounds
-        self.packets  # noqa: B018  (a deferred run's sends are in place once it is read)
+        self._settle()
         sends = np.asarray(self._send_steps, dtype=np.int64)
         upto = np.searchsorted(sends, k - h2, side="right")
         last = int(sends[upto - 1]) if upto else -1

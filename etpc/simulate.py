@@ -358,10 +358,7 @@ class _PacketMirror:
         packet that arrived by k1 − 1 (discarded or not, its delay at the receiver)."""
         lk = self.lk
         k0, self.next = self.next, max(self.next, k1)
-        one = k1 == k0 + 1  # sample by sample, no numpy: it cost more than the sample
-        sends = ((k0,) if lk.sent[0, k0] else ()) if one else \
-            (np.flatnonzero(lk.sent[0, k0:k1]) + k0).tolist()
-        for k in sends:
+        for k in [k for k in range(k0, k1) if lk.sent[0, k]]:
             lost = bool(lk.lost[0, k])
             pkt = Packet(k, self.payload_log[0, k].copy(), None if lost else
                          k + int(lk.delays[0, k]))
@@ -369,9 +366,7 @@ class _PacketMirror:
             self.link._send_steps.append(k)
             if not lost:
                 self.by_arrival.setdefault(pkt.arrival, []).append(pkt)
-        due = ((k0,) if k0 in self.by_arrival else ()) if one else \
-            [a for a in self.by_arrival if a < k1]
-        for arrival in due:
+        for arrival in [a for a in self.by_arrival if a < k1]:
             for pkt in self.by_arrival.pop(arrival):
                 pkt.discarded = bool(lk.discarded[0, pkt.timestamp])
                 pkt.delay_at_receiver = int(lk.dar[0, pkt.timestamp])
@@ -425,7 +420,7 @@ def closed_loop(plant_sim, controller, sensor_trigger, sc_link, ca_link, signals
     steps = signals.steps
     linear = type(plant_sim) is LinearPlant  # a subclass may override output or advance
     n_state = plant.n if linear else np.size(plant_sim.state)
-    keep_log = keep_log or any(getattr(obs, "needs_log", True) for obs in observers)
+    keep_log = keep_log or _watching(observers)
     # Without a log the linear loop streams: it holds one block of the links' draws and of
     # the signals at a time, so its memory does not grow with the duration.
     span = steps
@@ -476,8 +471,14 @@ def _live_log(run, r, w, Ts):
     return ks.log_dict(run.lg, 0, len(r), Ts, r, w)
 
 
+def _watching(observers):
+    """True when an observer reads the samples as they come (it does not declare
+    ``needs_log = False``): the log is then kept and each sample reported."""
+    return any(getattr(obs, "needs_log", True) for obs in observers)
+
+
 def _notify(observers, mirrors, log, k0, k1):
-    if not any(getattr(obs, "needs_log", True) for obs in observers):
+    if not _watching(observers):
         # nobody reads the samples in between: observers that count (a progress bar) hear of
         # the span's last sample, and the packets wait until someone reads them
         for obs in observers if k1 > k0 else ():
@@ -522,7 +523,7 @@ def _run_external(run, plant_sim, plant, w, r, bound, observers, mirrors, log):
     and nobody watches per sample, else ``output()``/``advance()`` sample by sample."""
     steps = len(r)
     fast = getattr(plant_sim, "run_samples", None)
-    if fast is not None and not any(getattr(obs, "needs_log", True) for obs in observers):
+    if fast is not None and not _watching(observers):
         chunk = _CHUNK if observers else steps
         for k0 in range(0, steps, chunk):
             why = fast(run.args(), w, r, bound, k0, min(steps, k0 + chunk))
