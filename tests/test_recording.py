@@ -210,7 +210,9 @@ def test_sigint_leaves_a_readable_file_and_plot(tmp_path):
         [sys.executable, "-m", "etpc", "simulate", "example2", "--set", "run.duration=2000",
          "--set", "controller.kind=proposed", "--mcap", str(path), "--quiet",
          "--plot", str(tmp_path / "long.png")],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a suite started in the background inherits an ignored SIGINT: give the run Ctrl-C
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while (not list(tmp_path.glob("long.mcap.*.part")) and proc.poll() is None
            and time.monotonic() < deadline):
