@@ -205,6 +205,21 @@ def _acknowledged_delay(c, cs, b, T, ack):
 
 
 @inner
+def _window_dot(row, h, u0, a0, m, acc):
+    """acc + Σ_col row[col] · w_col over the window, its u entries at h[u0 + col] and its ū
+    entries at h[a0 + col], in column order (the order of every run so far)."""
+    if u0 == a0:  # one contiguous run: the loop the sample spends most of its time in
+        for col in range(row.shape[0]):
+            acc += row[col] * h[u0 + col]
+        return acc
+    m2 = 2 * m
+    for base in range(0, row.shape[0], m2):
+        for j in range(m2):
+            acc += row[base + j] * h[(u0 if j < m else a0) + base + j]
+    return acc
+
+
+@inner
 def eso_update(c, cs, b, k, T, y_tilde, ack):
     """ẑ_{k+1} by (14) with e_k of (16) and Ω_k(d) of (17), d = min(k − T, h_2^SC).
 
@@ -234,23 +249,19 @@ def eso_update(c, cs, b, k, T, y_tilde, ack):
     shift = start
     if c.acknowledged:  # ū_j estimated as u_{j − delay}
         shift = (k + 1 - size - _acknowledged_delay(c, cs, b, T, ack)) % c.hist_len
-    M = c.M
+    # The ring stores instant after instant [u_j, ū_j], so M_d's column col (window row
+    # col // 2m, oldest first) multiplies entry u0 + col of the flattened ring; acknowledged
+    # inputs read each ū at a0 + col instead, the u of the instant ``delay`` before.
+    h = cs.hist[b].reshape(-1)
+    u0 = start * m2
+    a0 = shift * m2 - m if c.acknowledged else u0
     for i in range(nz):
         acc = 0.0
         for j in range(nz):
             acc += c.Z[d, i, j] * z[j]
         for j in range(y_tilde.shape[0]):
             acc += c.AdL[d, i, j] * y_tilde[j]
-        for row in range(size):
-            for j in range(m):
-                acc += M[d, i, row * m2 + j] * cs.hist[b, start + row, j]
-            if c.acknowledged:
-                for j in range(m):
-                    acc += M[d, i, row * m2 + m + j] * cs.hist[b, shift + row, j]
-            else:
-                for j in range(m):
-                    acc += M[d, i, row * m2 + m + j] * cs.hist[b, start + row, m + j]
-        nxt[i] = acc
+        nxt[i] = _window_dot(c.M[d, i], h, u0, a0, m, acc)
     _copy(z, nxt)
 
 

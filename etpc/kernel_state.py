@@ -126,7 +126,7 @@ def summary_fields(acc, sc, ca, b, Ts):
     steps = int(acc.k_done[b])
     tail = acc.tail.shape[1]
     count = min(tail, steps)
-    last = [acc.tail[b, (steps - count + i) % tail] for i in range(count)]
+    last = acc.tail[b, (steps - count + np.arange(count)) % tail]  # oldest first
     out = {"steps": steps, "duration": steps * Ts,
            "iae": float(acc.err_sum[b] * Ts),
            "steady_state_error": float(np.mean(last)) if steps else float("nan"),
