@@ -135,14 +135,19 @@ def link_deliver(lk, b, k):
     keep = lk.discarded.shape[1] > 0
     due = lk.due[b, k % ring]
     lk.due[b, k % ring] = 0
+    slot = (k + 1) % ring  # of the oldest send instant still in the ring, k − ring + 1
+    found = 0
     for i in range(ring if due else 0):
         ts = k - ring + 1 + i
-        slot = ts % ring
-        if ts < 0 or lk.stamp[b, slot] != ts or lk.arrival[b, slot] != k:
+        this, slot = slot, slot + 1 if slot + 1 < ring else 0
+        if found == due:  # nothing else arrives at k
+            break
+        if ts < 0 or lk.stamp[b, this] != ts or lk.arrival[b, this] != k:
             continue
+        found += 1
         if newer(ts, lk.T[b]):
             lk.T[b] = ts
-            _copy(lk.held[b], lk.payload[b, slot, :])
+            _copy(lk.held[b], lk.payload[b, this, :])
         else:
             lk.counts[b, DISORDER] += 1
             if keep:
