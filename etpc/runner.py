@@ -9,6 +9,7 @@ realisations: the links and ω_u are seeded from ``run.seed`` through independen
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -55,7 +56,15 @@ def steps_of(scn):
 
 
 def _seeds(scn):
-    return np.random.SeedSequence(scn["run"]["seed"]).spawn(3)
+    return _children(scn["run"]["seed"])
+
+
+@lru_cache(maxsize=4096)
+def _children(seed):
+    """The SC link's, CA link's and disturbance's seeds of ``run.seed``. Spawning costs about
+    0.1 ms, which a batch of short runs paid twice per seed; the children are only read
+    (generators are built from them), so one tuple serves every caller."""
+    return tuple(np.random.SeedSequence(seed).spawn(3))
 
 
 def links_from(scn, ideal=False):
@@ -121,7 +130,8 @@ def unknown_disturbance(scn, plant, k0=0, k1=None):
     stream = np.random.PCG64(_seeds(scn)[2])
     stream.advance(first * plant.q)
     draws = np.random.Generator(stream).uniform(-1, 1, size=(end - first, plant.q))
-    return (draws * dist["unknown_amplitude"])[np.arange(k0, k1) // hold - first]
+    held = np.repeat(draws * dist["unknown_amplitude"], hold, axis=0)
+    return held[k0 - first * hold:k1 - first * hold]
 
 
 @dataclass
