@@ -98,7 +98,7 @@ class UniformDelay:
     def sample(self, rng, horizon, start=0):
         draws = rng.integers(self.low, self.high + 1, size=-(-horizon // self.hold),
                              dtype=np.int64)
-        return np.repeat(draws, self.hold)[:horizon]  # a hold past the run costs nothing
+        return draws[np.arange(horizon) // self.hold]  # a hold past the run costs nothing
 
 
 @dataclass(frozen=True)

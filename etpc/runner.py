@@ -130,8 +130,7 @@ def unknown_disturbance(scn, plant, k0=0, k1=None):
     stream = np.random.PCG64(_seeds(scn)[2])
     stream.advance(first * plant.q)
     draws = np.random.Generator(stream).uniform(-1, 1, size=(end - first, plant.q))
-    held = np.repeat(draws * dist["unknown_amplitude"], hold, axis=0)
-    return held[k0 - first * hold:k1 - first * hold]
+    return (draws * dist["unknown_amplitude"])[np.arange(k0, k1) // hold - first]
 
 
 @dataclass
