@@ -210,18 +210,18 @@ def _acknowledged_delay(c, cs, b, T, ack):
 
 
 @inner
-def _window_dot(row, h, u0, a0, m, acc):
-    """acc + Σ_col row[col] · w_col over the window, its u entries at h[u0 + col] and its ū
-    entries at h[a0 + col], in column order (the order of every run so far)."""
-    if u0 == a0:  # one contiguous run: the loop the sample spends most of its time in
-        for col in range(row.shape[0]):
-            acc += row[col] * h[u0 + col]
-        return acc
-    m2 = 2 * m
-    for base in range(0, row.shape[0], m2):
-        for j in range(m2):
-            acc += row[base + j] * h[(u0 if j < m else a0) + base + j]
-    return acc
+def _rows_dot(A, rows, col0, v, off, n, acc):
+    """acc[q] + Σ_{c<n} A[rows[q], col0 + c] · v[off + col0 + c] for the four rows q, each
+    summed in column order: four independent sums, which the CPU overlaps."""
+    r0, r1, r2, r3 = rows
+    a0, a1, a2, a3 = acc
+    for col in range(col0, col0 + n):
+        t = v[off + col]
+        a0 += A[r0, col] * t
+        a1 += A[r1, col] * t
+        a2 += A[r2, col] * t
+        a3 += A[r3, col] * t
+    return a0, a1, a2, a3
 
 
 @inner
@@ -260,13 +260,19 @@ def eso_update(c, cs, b, k, T, y_tilde, ack):
     h = cs.hist[b].reshape(-1)
     u0 = start * m2
     a0 = shift * m2 - m if c.acknowledged else u0
-    for i in range(nz):
-        acc = 0.0
-        for j in range(nz):
-            acc += c.Z[d, i, j] * z[j]
-        for j in range(y_tilde.shape[0]):
-            acc += c.AdL[d, i, j] * y_tilde[j]
-        nxt[i] = _window_dot(c.M[d, i], h, u0, a0, m, acc)
+    cols = c.M.shape[2]
+    for i in range(0, nz, 4):  # rows i..i+3 of ẑ_{k+1} at once (the last repeated if past nz)
+        rows = (i, min(i + 1, nz - 1), min(i + 2, nz - 1), min(i + 3, nz - 1))
+        acc = _rows_dot(c.Z[d], rows, 0, z, 0, nz, (0.0, 0.0, 0.0, 0.0))
+        acc = _rows_dot(c.AdL[d], rows, 0, y_tilde, 0, y_tilde.shape[0], acc)
+        if u0 == a0:  # the window is one contiguous run of the ring
+            acc = _rows_dot(c.M[d], rows, 0, h, u0, cols, acc)
+        else:
+            for base in range(0, cols, m2):
+                acc = _rows_dot(c.M[d], rows, base, h, u0, m, acc)
+                acc = _rows_dot(c.M[d], rows, base + m, h, a0, m, acc)
+        for q in range(4):
+            nxt[rows[q]] = acc[q]
     _copy(z, nxt)
 
 
