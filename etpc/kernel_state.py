@@ -62,8 +62,8 @@ def link_state(links, steps, dim, keep=False, span=None):
     batch = len(links)
     first = links[0]
     span = steps if span is None else span
-    delays = np.array([lk.draws(span)[0] for lk in links], dtype=np.int64).reshape(batch, span)
-    loss = np.array([lk.draws(span)[1] for lk in links], dtype=bool).reshape(batch, span)
+    delays = np.stack([lk.draws(span)[0] for lk in links]).astype(np.int64, copy=False)
+    loss = np.stack([lk.draws(span)[1] for lk in links]).astype(bool, copy=False)
     ring = max(lk.max_delay for lk in links) + 1
     h1, h2 = (int(h) for h in first.bounds)
     n_keep = steps if keep else 0

@@ -98,7 +98,8 @@ class UniformDelay:
     def sample(self, rng, horizon, start=0):
         draws = rng.integers(self.low, self.high + 1, size=-(-horizon // self.hold),
                              dtype=np.int64)
-        return draws[np.arange(horizon) // self.hold]  # a hold past the run costs nothing
+        # each draw held ``hold`` sends; a hold past the run repeats its one draw ``horizon`` times
+        return np.repeat(draws, min(self.hold, horizon))[:horizon]
 
 
 @dataclass(frozen=True)
