@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .runner import build_run, links_from, unknown_disturbance
+from .runner import build_run, relinked, unknown_disturbance
 from .simulate import LinkStats, run_batch
 
 __all__ = ["LinkStats", "with_seed", "simulate_batch", "simulate_seeds"]
@@ -53,9 +53,8 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
     parts = build_run(with_seed(scn, seeds[0]), kind)
-    ideal = kind == "delayfree"
-    links = [(parts.sc_link, parts.ca_link)] + [links_from(with_seed(scn, s), ideal)
-                                               for s in seeds[1:]]
+    first = (parts.sc_link, parts.ca_link)
+    links = [first] + [relinked(first, with_seed(scn, s)) for s in seeds[1:]]
     omega_u = np.array([parts.signals.omega_u]
                        + [unknown_disturbance(with_seed(scn, s), parts.plant)
                           for s in seeds[1:]])

@@ -18,6 +18,7 @@ as long as no newer packet was sent before k − h_2 (docs/theory.md, section 6)
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -358,8 +359,12 @@ class Link:
         except ValueError as exc:
             raise ValueError(f"network.{name}.{exc}") from None
         self._models = (delay, loss)
-        self._seed = seed
         self.block = 1024 if horizon is None else min(max(int(horizon), 1), BLOCK)
+        self._start(seed)
+
+    def _start(self, seed):
+        """Nothing sent yet; the first block drawn from ``seed``."""
+        self._seed = seed
         self._rng = np.random.default_rng(seed)
         self.delays = np.zeros(0, dtype=np.int64)
         self.loss_draws = np.zeros(0, dtype=bool)
@@ -369,6 +374,22 @@ class Link:
         self._pending = None  # fills in the packets of a compiled run on first read
         self._in_flight: dict[int, list[Packet]] = {}
         self._run_of_losses = 0
+
+    def reseeded(self, seed) -> Link:
+        """A fresh link like this one (models, cap, bounds, block, name) drawing from ``seed``:
+        what ``Link(...)`` with the same arguments and that seed builds, without checking them
+        again (a batch builds two per seed).
+
+        Examples
+        --------
+        >>> a = Link(UniformDelay(1, 9), NoLoss(), 0, horizon=50, seed=1)
+        >>> b = Link(UniformDelay(1, 9), NoLoss(), 0, horizon=50, seed=2)
+        >>> bool((a.reseeded(2).delays == b.delays).all())
+        True
+        """
+        other = copy.copy(self)
+        other._start(seed)
+        return other
 
     @property
     def max_delay(self):

@@ -19,8 +19,9 @@ from .event_trigger import EventTrigger
 from .model import Gains, ModelError, Plant
 from .simulate import LinearPlant, Signals, closed_loop
 
-__all__ = ["plant_from", "gains_from", "links_from", "signals_from", "unknown_disturbance",
-           "RunParts", "build_run", "simulate_scenario", "simulate_all", "steps_of"]
+__all__ = ["plant_from", "gains_from", "links_from", "relinked", "signals_from",
+           "unknown_disturbance", "RunParts", "build_run", "simulate_scenario", "simulate_all",
+           "steps_of"]
 
 
 def plant_from(scn):
@@ -81,6 +82,22 @@ def links_from(scn, ideal=False):
                            nw.model_from_table(spec["loss"], nw.LOSS_MODELS),
                            spec["max_consecutive_losses"], steps, seed, bounds, name))
     return tuple(out)
+
+
+def relinked(links, scn):
+    """:func:`links_from` of ``scn``, given the ``links`` it built for the same scenario with
+    another ``run.seed`` (same kind): those links, drawn from ``scn``'s seed.
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> scn = load_scenario("example2", [("run.duration", "5")])
+    >>> seven = {**scn, "run": {**scn["run"], "seed": 7}}
+    >>> again, fresh = relinked(links_from(scn), seven), links_from(seven)
+    >>> all((a.delays == f.delays).all() for a, f in zip(again, fresh))
+    True
+    """
+    return tuple(lk.reseeded(seed) for lk, seed in zip(links, _seeds(scn)[:2]))
 
 
 def _piecewise(steps_spec, t, dim, name):
