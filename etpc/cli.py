@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 from . import plugins
+from .io.csvlog import write_log_csv
 
 __all__ = ["main", "CliError", "add_scenario_args", "add_run_args", "scenario_from_args",
            "print_json", "write_log_csv", "summary_table", "suffixed_path", "run_guarded",
@@ -104,36 +105,6 @@ def _finite(obj):
 def print_json(obj):
     """Print ``obj`` as one line of strict JSON (numpy values converted, NaN as null)."""
     print(json.dumps(_finite(json.loads(json.dumps(obj, default=_jsonable))), allow_nan=False))
-
-
-def _columns(log, key):
-    val = log[key]
-    if val.ndim == 1:
-        return [key], [val]
-    if val.shape[1] == 1:
-        return [key], [val[:, 0]]
-    return [f"{key}[{i}]" for i in range(val.shape[1])], list(val.T)
-
-
-def write_log_csv(path, log, columns, units=None):
-    """One row per sample; vector signals get one column per entry (``y_s[0]``, ...).
-
-    ``units`` (log key -> unit, :func:`etpc.io.figures.column_units`) suffixes each header
-    with its unit (``y_s_rad``, ``u_V``, ``t_s``). Values are written at full precision
-    (Python's shortest round-trip repr); flags as 0/1.
-    """
-    from .io.figures import unit_suffixed
-    from .io.outputs import atomic_open
-    units = units or {}
-    names, cols = [], []
-    for key in columns:
-        n, c = _columns(log, key)
-        names += [unit_suffixed(name, units.get(key, "")) for name in n]
-        # whole columns to Python scalars at once: the per-value conversions dominated
-        cols += [map(str, (col.astype(int) if col.dtype == bool else col).tolist()) for col in c]
-    with atomic_open(path, "w", newline="") as fh:
-        fh.write(",".join(names) + "\r\n")
-        fh.writelines(",".join(row) + "\r\n" for row in zip(*cols))
 
 
 SUMMARY_FIELDS = ("sc_rate", "ca_rate", "iae", "steady_state_error", "max_abs_error", "stable",
