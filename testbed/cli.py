@@ -262,6 +262,9 @@ def cmd_testbed(args):
         if args.video or args.snapshot:
             from .render import gl_backend
             gl_backend()                 # before MuJoCo binds an OpenGL platform
+        else:
+            from .model import import_headless
+            import_headless()            # nothing renders: no OpenGL library to load
         labels = check_runs(scn)
     except ValueError as exc:            # ScenarioError, TestbedError, ModelError
         raise CliError(str(exc)) from None

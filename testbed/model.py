@@ -13,11 +13,13 @@ frame holding all of J_y could not take a larger J_y.
 
 from __future__ import annotations
 
+import os
+import sys
 import warnings
 from pathlib import Path
 
 __all__ = ["TestbedError", "MujocoWarning", "MODELS_DIR", "model_path", "steps_per_sample",
-           "check_inertia", "compile_model", "route_mujoco_warnings"]
+           "check_inertia", "compile_model", "route_mujoco_warnings", "import_headless"]
 
 # testbed/models is a link to the top-level models/ folder, so the MJCF is found the same way
 # from a clone, an editable install and a wheel (setuptools copies through the link).
@@ -48,6 +50,25 @@ def route_mujoco_warnings() -> None:
     """
     import mujoco
     mujoco.set_mju_user_warning(_mujoco_warning)
+
+
+def import_headless() -> None:
+    """Import MuJoCo without an OpenGL backend, for a command that renders nothing.
+
+    ``import mujoco`` loads the windowing library of its default renderer (GLFW, whose loader
+    also starts a Python subprocess to read the library's version): 0.1-0.3 s of a command
+    that only steps physics. When MuJoCo is not yet imported and ``MUJOCO_GL`` is unset, it
+    is imported with ``MUJOCO_GL=disable`` and the variable removed again, so that child
+    processes and later rendering in this process (:func:`testbed.render.gl_backend` picks
+    its own backend) are unaffected. A ``MUJOCO_GL`` the user set is left to MuJoCo.
+    """
+    if "mujoco" in sys.modules or "MUJOCO_GL" in os.environ:
+        return
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        import mujoco  # noqa: F401
+    finally:
+        del os.environ["MUJOCO_GL"]
 
 
 def model_path(tb):

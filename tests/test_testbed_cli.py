@@ -188,3 +188,30 @@ def test_run_options_per_variant(tmp_path, capsys):
         assert len(rec.messages["/testbed/joints"][0]["positions"]) == 3
         assert rec.summary["ca_transmissions"] == summary["ca_transmissions"]
     assert plot.read_bytes()[:4] == b"\x89PNG"
+
+
+HEADLESS = """
+import os, sys
+from etpc.cli import main
+out = sys.argv[1]
+assert main(["testbed", "experiment1", "--set", "run.duration=0.2", "--set",
+             "controller.kind=proposed", "--json", "--out", out + "/a"]) == 0
+print("gl", "glfw" in sys.modules, "OpenGL" in sys.modules, "MUJOCO_GL" in os.environ)
+assert main(["testbed", "experiment1", "--set", "run.duration=0.2", "--set",
+             "controller.kind=proposed", "--json", "--out", out + "/b", "--set",
+             "testbed.video_width=64", "--set", "testbed.video_height=48",
+             "--snapshot", out + "/s.png"]) == 0
+"""
+
+
+def test_run_without_rendering_loads_no_opengl(tmp_path):
+    """With MUJOCO_GL unset, a run that renders nothing imports MuJoCo without GLFW or
+    PyOpenGL and leaves MUJOCO_GL unset: a snapshot afterwards in the same process works."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for name in ("MUJOCO_GL", "PYOPENGL_PLATFORM"):
+        env.pop(name, None)
+    proc = subprocess.run([sys.executable, "-c", HEADLESS, str(tmp_path)], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "gl False False False" in proc.stdout
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
