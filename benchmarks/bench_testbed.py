@@ -57,14 +57,33 @@ for _ in range(int(round(float(sys.argv[2]) / 0.001))):
 """
 
 
+def _bytecode():
+    """Compile etpc's modules to bytecode, as an installed package has them (pip compiles at
+    install; MuJoCo's and numpy's are). With ``PYTHONDONTWRITEBYTECODE`` set, an editable
+    checkout would otherwise compile about 60 modules from source in every process (about
+    0.15 s), which the bare loop does not."""
+    import compileall
+
+    import etpc
+    import etpc.design
+    import etpc.testbed
+    for package in (etpc, etpc.design, etpc.testbed):
+        for folder in package.__path__:
+            compileall.compile_dir(folder, quiet=1)
+
+
 def processes(duration, repeats=3):
     """Wall seconds of two whole processes for ``duration`` simulated s, each the best of
     ``repeats`` (alternating): ``etpc testbed experiment1 --set controller.kind=proposed
-    --json`` and the bare loop script."""
+    --json`` and the bare loop script (after one short run of each, and with etpc's modules
+    compiled to bytecode)."""
+    _bytecode()
+
     def timed(cmd):
         start = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True)
         return time.perf_counter() - start
+    _pair(timed, 1.0)  # builds what a first run builds (the compiled loop and CSV writer)
     pairs = [_pair(timed, duration) for _ in range(repeats)]
     return min(p[0] for p in pairs), min(p[1] for p in pairs)
 
