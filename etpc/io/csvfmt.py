@@ -44,6 +44,8 @@ def _tables():
 
 
 _POW5_SPLIT, _POW5_INV_SPLIT = _tables()
+_POW10 = np.array([10**i for i in range(20)], np.uint64)
+_PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode(), np.uint8).copy()
 
 
 @jit
@@ -183,18 +185,34 @@ def _shortest(bits):
 
 
 @jit
+def _length(value):
+    """Decimal digits of ``value`` (1 for 0)."""
+    n = 1
+    while n < 20 and value >= _POW10[n]:
+        n += 1
+    return n
+
+
+@jit
+def _put_digits(out, pos, value, width):
+    """Write the last ``width`` decimal digits of ``value`` (zero-padded) at ``out[pos:]``,
+    two at a time; return the position after them."""
+    i = pos + width
+    while i - pos >= 2:
+        rest = value // _U(100)
+        pair = np.int64(value - rest * _U(100)) * 2
+        out[i - 2], out[i - 1] = _PAIRS[pair], _PAIRS[pair + 1]
+        value = rest
+        i -= 2
+    if i > pos:
+        out[i - 1] = 48 + np.uint8(value % _U(10))
+    return pos + width
+
+
+@jit
 def _put_uint(out, pos, value):
     """Write ``value`` in decimal at ``out[pos:]``; return the position after it."""
-    n = 1
-    v = value
-    while v >= _U(10):
-        v //= _U(10)
-        n += 1
-    end = pos + n
-    for i in range(n):
-        out[end - 1 - i] = 48 + np.uint8(value % _U(10))
-        value //= _U(10)
-    return end
+    return _put_digits(out, pos, value, _length(value))
 
 
 @jit
@@ -219,42 +237,30 @@ def _put_float(out, pos, bits):
     if exponent == _U(0) and mantissa == _U(0):
         return _put_text(out, pos, 48, 46, 48)              # 0.0
     digits, e10 = _shortest(bits)
-    start = pos
-    end = _put_uint(out, pos, digits)
-    n = end - start
+    n = _length(digits)
     point = e10 + n                      # value = 0.DIGITS * 10^point
     if point <= -4 or point > 16:        # repr's exponent form: d[.ddd]e[+-]XX
+        scale = _POW10[n - 1]
+        out[pos] = 48 + np.uint8(digits // scale)
+        pos += 1
         if n > 1:
-            for i in range(end - 1, start, -1):
-                out[i + 1] = out[i]
-            out[start + 1] = 46
-            end += 1
-        out[end] = 101
+            out[pos] = 46
+            pos = _put_digits(out, pos + 1, digits % scale, n - 1)
         e = point - 1
-        out[end + 1] = 45 if e < 0 else 43
+        out[pos], out[pos + 1] = 101, 45 if e < 0 else 43
         e = -e if e < 0 else e
-        if e < 10:
-            out[end + 2] = 48
-            end += 1
-        return _put_uint(out, end + 2, _U(e))
+        return _put_digits(out, pos + 2, _U(e), 2 if e < 100 else 3)
     if point <= 0:                       # 0.000ddd
-        shift = 2 - point
-        for i in range(end - 1, start - 1, -1):
-            out[i + shift] = out[i]
-        out[start], out[start + 1] = 48, 46
-        for i in range(-point):
-            out[start + 2 + i] = 48
-        return end + shift
+        out[pos], out[pos + 1] = 48, 46
+        return _put_digits(out, pos + 2, digits, n - point)
     if point < n:                        # ddd.ddd
-        for i in range(end - 1, start + point - 1, -1):
-            out[i + 1] = out[i]
-        out[start + point] = 46
-        return end + 1
-    for i in range(point - n):           # ddd000.0
-        out[end + i] = 48
-    end += point - n
-    out[end], out[end + 1] = 46, 48
-    return end + 2
+        scale = _POW10[n - point]
+        pos = _put_digits(out, pos, digits // scale, point)
+        out[pos] = 46
+        return _put_digits(out, pos + 1, digits % scale, n - point)
+    pos = _put_digits(out, pos, digits * _POW10[point - n], point)   # ddd000.0 (< 10^16)
+    out[pos], out[pos + 1] = 46, 48
+    return pos + 2
 
 
 @jit
