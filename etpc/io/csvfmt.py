@@ -100,6 +100,12 @@ def _mul_shift(m, low, high, j):
 
 
 @jit
+def _drop_digit(vr, vp, vm):
+    """The three candidates without their last decimal digit, and vr's digit removed."""
+    return vr // _U(10), vp // _U(10), vm // _U(10), vr % _U(10)
+
+
+@jit
 def _shortest(bits):
     """(digits, exponent) of the shortest decimal digits * 10^exponent that reads back to the
     finite, nonzero double with IEEE bits ``bits`` (sign ignored): Ryū's d2d."""
@@ -151,36 +157,26 @@ def _shortest(bits):
         elif q < 63:
             vr_zeros = (mv & ((_U(1) << _U(q)) - _U(1))) == _U(0)
     removed = 0
-    last = _U(0)
+    last = _U(0)                          # the last digit removed from vr
     if vm_zeros or vr_zeros:             # rare: exact ties and bounds decide the last digit
         while vp // _U(10) > vm // _U(10):
             vm_zeros = vm_zeros and vm % _U(10) == _U(0)
             vr_zeros = vr_zeros and last == _U(0)
-            last = vr % _U(10)
-            vr //= _U(10)
-            vp //= _U(10)
-            vm //= _U(10)
+            vr, vp, vm, last = _drop_digit(vr, vp, vm)
             removed += 1
         if vm_zeros:
             while vm % _U(10) == _U(0):
                 vr_zeros = vr_zeros and last == _U(0)
-                last = vr % _U(10)
-                vr //= _U(10)
-                vp //= _U(10)
-                vm //= _U(10)
+                vr, vp, vm, last = _drop_digit(vr, vp, vm)
                 removed += 1
         if vr_zeros and last == _U(5) and vr % _U(2) == _U(0):
             last = _U(4)                  # an exact tie rounds to even
         up = (vr == vm and (not accept_bounds or not vm_zeros)) or last >= _U(5)
     else:
-        up = False
         while vp // _U(10) > vm // _U(10):
-            up = vr % _U(10) >= _U(5)
-            vr //= _U(10)
-            vp //= _U(10)
-            vm //= _U(10)
+            vr, vp, vm, last = _drop_digit(vr, vp, vm)
             removed += 1
-        up = up or vr == vm
+        up = vr == vm or last >= _U(5)
     return vr + (_U(1) if up else _U(0)), e10 + removed
 
 
