@@ -14,6 +14,7 @@ rows at a time.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -97,7 +98,7 @@ def _bits(col: np.ndarray, kind: int) -> np.ndarray:
     return col.astype(np.uint64, copy=False)
 
 
-def write_log_csv(path, log: Mapping, columns: Sequence[str],
+def write_log_csv(path: str | os.PathLike, log: Mapping, columns: Sequence[str],
                   units: Mapping[str, str] | None = None) -> Path:
     """Write one row per sample of ``log`` to ``path`` (atomically); return the path.
 
