@@ -94,6 +94,8 @@ def test_shortest_column_header_only_and_bad_dtype(tmp_path):
     empty = {"a": np.zeros(0, int), "b": np.zeros((0, 2))}
     assert write_log_csv(tmp_path / "e.csv", empty, ["a", "b"]).read_bytes() == \
         b"a,b[0],b[1]\r\n"
-    with pytest.raises(TypeError, match="complex128"):
-        write_log_csv(tmp_path / "c.csv", {"z": np.zeros(2, complex)}, ["z"])
+    wide = [np.longdouble] if np.dtype(np.longdouble).itemsize > 8 else []  # digits lost
+    for dtype in [complex, object, *wide]:
+        with pytest.raises(TypeError, match="log column of dtype"):
+            write_log_csv(tmp_path / "c.csv", {"z": np.zeros(2, dtype)}, ["z"])
     assert not (tmp_path / "c.csv").exists()

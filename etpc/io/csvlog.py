@@ -84,8 +84,9 @@ def log_columns(log: Mapping, columns: Sequence[str],
 def _kind(col: np.ndarray) -> int:
     """The :mod:`etpc.io.csvfmt` kind of a column (flags are integers 0/1)."""
     kind = {"f": FLOAT, "i": SIGNED, "u": UNSIGNED, "b": UNSIGNED}.get(col.dtype.kind)
-    if kind is None:
-        raise TypeError(f"log column of dtype {col.dtype}: expected integers, floats or flags")
+    if kind is None or col.dtype.itemsize > 8:       # long double would lose digits
+        raise TypeError(f"log column of dtype {col.dtype}: expected integers, floats (up "
+                        f"to 64 bits) or flags")
     return kind
 
 
