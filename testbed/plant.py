@@ -17,11 +17,13 @@ would run the same controller code on the real hardware.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import glob
 import math
 import os
+import threading
 
 import numpy as np
 
@@ -306,8 +308,9 @@ class HoverPlant:
         # batch's members run on threads, and only numba's dispatcher releases the GIL.
         hs = self.hover_state if hover_state is None else hover_state
         run = _RUN_HOVER if hover_state is None else _loop().run_hover
-        run(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound), k0, k1,
-            np.zeros((2, 1)))
+        with _stage_timers_off():
+            run(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound), k0, k1,
+                np.zeros((2, 1)))
         acc = kernel_args[-1]
         self._k = int(acc.k_done[b])
         if not acc.stop[b]:
@@ -360,12 +363,47 @@ class HoverPlant:
         return hover_scene(self.model)
 
 @functools.cache
-def _mj_step_address():
-    """Address of ``mj_step`` in the MuJoCo library the bindings loaded."""
+def _libmujoco():
+    """The MuJoCo library the bindings loaded (``dlopen`` of a loaded file returns it)."""
     import mujoco
     names = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
     folder = os.path.dirname(mujoco.__file__)
     paths = [p for name in names for p in glob.glob(os.path.join(folder, name))]
     if not paths:
         raise TestbedError(f"testbed: the MuJoCo library was not found in {folder}")
-    return ctypes.cast(ctypes.CDLL(paths[0]).mj_step, ctypes.c_void_p).value
+    return ctypes.CDLL(paths[0])
+
+
+def _mj_step_address():
+    """Address of ``mj_step`` in the MuJoCo library the bindings loaded."""
+    return ctypes.cast(_libmujoco().mj_step, ctypes.c_void_p).value
+
+
+_timers_lock = threading.Lock()
+_timers = {"users": 0, "saved": None}
+
+
+@contextlib.contextmanager
+def _stage_timers_off():
+    """Run the compiled loop without MuJoCo's stage timers.
+
+    The Python bindings install a time callback (``mjcb_time``) so that ``MjData.timer``
+    profiles each stage of ``mj_step``; it reads the clock about a dozen times per step, a
+    quarter of a step of this small model (docs/testbed.md). The timers feed only
+    ``MjData.timer``, never the physics, so a run is the same number for number without them.
+    The callback is process-wide: it is cleared while any compiled run is in progress (a
+    batch's threads share one count) and put back when the last one ends.
+    """
+    slot = ctypes.c_void_p.in_dll(_libmujoco(), "mjcb_time")
+    with _timers_lock:
+        if not _timers["users"]:
+            _timers["saved"] = slot.value
+            slot.value = None
+        _timers["users"] += 1
+    try:
+        yield
+    finally:
+        with _timers_lock:
+            _timers["users"] -= 1
+            if not _timers["users"]:
+                slot.value = _timers["saved"]

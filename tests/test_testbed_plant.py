@@ -194,3 +194,18 @@ def test_encoders_are_mjcf_sensors_a_rollout_returns():
                                            ("testbed.yaw_mode", "locked")])
     model = compile_model(locked["testbed"], locked["plant"]["Ts"])
     assert [model.sensor(i).name for i in range(model.nsensor)] == ["roll_encoder"]
+
+
+def test_stage_timers_are_back_after_a_compiled_run():
+    """The compiled loop runs without MuJoCo's stage timers (they only profile); afterwards the
+    bindings' timer works again for everyone else in the process."""
+    import mujoco
+
+    from etpc.testbed.batch import simulate_testbed_batch
+    scns = [load_scenario("experiment1", [("run.duration", "0.5"), ("run.seed", str(s))])
+            for s in (0, 1)]
+    simulate_testbed_batch(scns, "proposed", threads=2)
+    plant = HoverPlant(_tb(), 0.01)
+    step = int(mujoco.mjtTimer.mjTIMER_STEP)
+    mujoco.mj_step(plant.model, plant.data)
+    assert plant.data.timer[step].duration > 0
