@@ -25,7 +25,7 @@ def measure(frames=120, repeats=3, width=640, height=480):
     from etpc.testbed.experiments import make_plant
     from etpc.testbed.render import OffscreenRenderer, StripChart, frame_writer
     plant = make_plant(load_scenario("experiment1"))
-    renderer = OffscreenRenderer(plant.model, width, height)
+    renderer = OffscreenRenderer(plant.scene_model, width, height)
     roll = plant._roll_q
     inset = StripChart()
     for k in range(1000):                                      # a full 10 s window
@@ -35,7 +35,7 @@ def measure(frames=120, repeats=3, width=640, height=480):
         start = time.perf_counter()
         for i in range(frames):
             plant.data.qpos[roll] = 0.1 * math.sin(i / 10)    # a moving frame
-            frame = renderer.render(plant.data, f"t = {i / 30:.2f} s", "bench", chart)
+            frame = renderer.render(plant.scene_data(), f"t = {i / 30:.2f} s", "bench", chart)
             if sink is not None:
                 sink.send(frame.tobytes())
         return frames / (time.perf_counter() - start)

@@ -136,7 +136,21 @@ def _set_physics(spec, tb, path):
         site.pos = direction / np.linalg.norm(direction) * tb["arm_length"]
 
 
-def compile_model(tb, Ts):
+def _physics_only(spec):
+    """Leave out of ``spec`` what only drawing uses, so that ``mj_step`` does not pay for it:
+    geoms that collide with nothing (MuJoCo's ``discardvisual``, which keeps the inertia they
+    would give), materials, textures, cameras, lights and the set-point ghost (the mocap
+    body ``setpoint``). The dynamics are the same number for number (tests/test_testbed_plant.py).
+    """
+    spec.compiler.discardvisual = True
+    for item in [*spec.cameras, *spec.lights]:
+        spec.delete(item)
+    ghost = spec.body("setpoint")
+    if ghost is not None and ghost.mocap:
+        spec.delete(ghost)
+
+
+def compile_model(tb, Ts, visual: bool = True):
     """Load the MJCF named by ``tb``, apply its parameters and compile it.
 
     Parameters
@@ -145,10 +159,21 @@ def compile_model(tb, Ts):
         The validated ``[testbed]`` section of a scenario.
     Ts : float
         Sampling period (the timestep must divide it).
+    visual : bool
+        Keep what only drawing uses (geoms that collide with nothing, cameras, lights, the
+        set-point ghost). ``False`` gives the physics model the test-bed steps: the same
+        dynamics, bit for bit, for about a tenth less time per step.
 
     Returns
     -------
     mujoco.MjModel
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> tb = load_scenario("experiment1")["testbed"]
+    >>> compile_model(tb, 0.01).ngeom, compile_model(tb, 0.01, visual=False).ngeom
+    (22, 0)
 
     Raises
     ------
@@ -185,6 +210,8 @@ def compile_model(tb, Ts):
             for sensor in [s for s in spec.sensors if s.objname == axis]:
                 spec.delete(sensor)  # its encoder goes with the joint
             spec.delete(joints[axis])
+    if not visual:
+        _physics_only(spec)
     try:
         return spec.compile()
     except ValueError as exc:

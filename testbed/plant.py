@@ -165,12 +165,16 @@ class HoverPlant:
     x0 : array_like, optional
         Initial (roll, roll rate) in rad, rad/s; default level and at rest.
     model : mujoco.MjModel, optional
-        An already compiled model (default: :func:`testbed.model.compile_model`).
+        The physics model, already compiled from ``tb`` (plants of one batch with the same
+        ``[testbed]`` section share one; ``mj_step`` only reads it). Default:
+        ``compile_model(tb, Ts, visual=False)``.
 
     Attributes
     ----------
     model, data : mujoco.MjModel, mujoco.MjData
-        For rendering; the loop never touches them.
+        The physics the loop steps: the model without what only drawing uses
+        (:func:`testbed.model.compile_model`, ``visual=False``). To draw, use
+        :attr:`scene_model` and :meth:`scene_data`.
     mixer : Mixer
     roll_gain : float
         K_f l / J_r of the model, rad/s² per volt of V_r − V_l.
@@ -192,7 +196,8 @@ class HoverPlant:
     def __init__(self, tb, Ts, x0=None, model=None):
         import mujoco
         self._mj_step = mujoco.mj_step
-        self.model = compile_model(tb, Ts) if model is None else model
+        self.model = compile_model(tb, Ts, visual=False) if model is None else model
+        self._tb, self._scene = tb, None
         self.data = mujoco.MjData(self.model)
         # NaN/inf must end the run, not be silently reset to the initial state.
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
@@ -360,7 +365,32 @@ class HoverPlant:
         """The Hover for Foxglove's 3-D panel (:func:`testbed.scene3d.hover_scene`): the
         recorder writes it as ``/scene`` and the joint angles of :meth:`telemetry` as ``/tf``."""
         from .scene3d import hover_scene
-        return hover_scene(self.model)
+        return hover_scene(self.scene_model)
+
+    @property
+    def scene_model(self):
+        """The whole MJCF, visual geoms, cameras, lights and ghost included, for drawing
+        (compiled from the same ``[testbed]`` section on first use)."""
+        if self._scene is None:
+            import mujoco
+            model = compile_model(self._tb, self.Ts)
+            if model.nq != self.model.nq or model.nv != self.model.nv:
+                raise TestbedError("testbed.model: the drawn model and the physics model "
+                                   "have different joints")
+            self._scene = (model, mujoco.MjData(model))
+        return self._scene[0]
+
+    def scene_data(self):
+        """The ``MjData`` of :attr:`scene_model` posed as the plant is now (joint angles
+        and rates copied, positions computed); its mocap ghost is the caller's to pose."""
+        import mujoco
+        model = self.scene_model
+        data = self._scene[1]
+        data.qpos[:] = self.data.qpos
+        data.qvel[:] = self.data.qvel
+        data.time = self.data.time
+        mujoco.mj_kinematics(model, data)
+        return data
 
 @functools.cache
 def _libmujoco():

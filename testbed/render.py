@@ -138,8 +138,8 @@ class OffscreenRenderer:
     >>> from etpc.scenario import load_scenario
     >>> from etpc.testbed.experiments import make_plant
     >>> plant = make_plant(load_scenario("experiment1"))
-    >>> r = OffscreenRenderer(plant.model, 64, 48)
-    >>> r.render(plant.data, "t = 0.00 s", "proposed").shape
+    >>> r = OffscreenRenderer(plant.scene_model, 64, 48)
+    >>> r.render(plant.scene_data(), "t = 0.00 s", "proposed").shape
     (48, 64, 3)
     >>> r.close()
     """
@@ -323,27 +323,29 @@ class _Recorder:
         self.path = Path(path)
         self.label = label
         self.ghost = tb["ghost"]
-        self.renderer = OffscreenRenderer(plant.model, tb["video_width"], tb["video_height"],
+        model = plant.scene_model      # the physics model has no geoms, cameras or ghost
+        self.renderer = OffscreenRenderer(model, tb["video_width"], tb["video_height"],
                                           tb.get("video_camera", "front"))
         self.inset = StripChart() if tb.get("video_inset", True) else None
         self.part = AtomicFile(path, keep_suffix=True)  # ffmpeg picks the format from it
         self.tmp = self.part.tmp
-        self._mocap = int(plant.model.body("setpoint").mocapid[0]) if self.ghost else -1
-        self._parent = plant.model.body("pitch_link").id
+        self._mocap = int(model.body("setpoint").mocapid[0]) if self.ghost else -1
+        self._parent = model.body("pitch_link").id
 
-    def _pose_ghost(self, r):
+    def _pose_ghost(self, data, r):
+        """Turn the ghost of ``data`` (:meth:`HoverPlant.scene_data`) to set-point ``r``."""
         if self._mocap >= 0:
             # ghost = the frame's parent orientation, turned to the set-point about -x
             half = 0.5 * float(r)
-            data = self.plant.data
             self.renderer._mj.mju_mulQuat(data.mocap_quat[self._mocap],
                                           data.xquat[self._parent],
                                           np.array([math.cos(half), -math.sin(half), 0, 0]))
 
     def _frame(self, t, r, y_s):
-        self._pose_ghost(r)
+        data = self.plant.scene_data()
+        self._pose_ghost(data, r)
         return self.renderer.render(
-            self.plant.data, f"{self.label}\nt = {t:6.2f} s",
+            data, f"{self.label}\nt = {t:6.2f} s",
             f"set-point {math.degrees(r):+.1f} deg\nroll {math.degrees(y_s):+.2f} deg",
             self.inset)
 

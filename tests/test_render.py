@@ -35,8 +35,9 @@ class _MaskAt:
 
     def on_sample(self, k, log):
         if k == self.k:
-            self.recorder._pose_ghost(log["r"][k, 0])
-            self.mask = self.recorder.renderer.body_mask(self.recorder.plant.data)
+            data = self.recorder.plant.scene_data()
+            self.recorder._pose_ghost(data, log["r"][k, 0])
+            self.mask = self.recorder.renderer.body_mask(data)
 
     def on_close(self, result):
         pass

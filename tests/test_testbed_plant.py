@@ -209,3 +209,39 @@ def test_stage_timers_are_back_after_a_compiled_run():
     step = int(mujoco.mjtTimer.mjTIMER_STEP)
     mujoco.mj_step(plant.model, plant.data)
     assert plant.data.timer[step].duration > 0
+
+
+def test_physics_model_runs_exactly_like_the_whole_mjcf(tmp_path):
+    """The model the loop steps leaves out what only drawing uses, and a run on it equals one
+    on the whole MJCF bit for bit, with both stops and dry friction acting; on a variant whose
+    pitch link takes its mass from a non-colliding geom too (MuJoCo keeps that inertia)."""
+    from etpc.runner import simulate_scenario
+    from etpc.testbed.model import MODELS_DIR
+    xml = (MODELS_DIR / "hover3dof.xml").read_text()
+    token = '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>'
+    assert token in xml
+    variant = tmp_path / "hover-geom-mass.xml"
+    variant.write_text(xml.replace(token, '<geom class="visual" type="sphere" size="0.01" '
+                                          'mass="0.01"/>'))
+    hard = [("run.duration", "4"), ("testbed.friction", "0.002"),
+            ("testbed.pitch_steps", "[[0.5, 45.0]]")]           # beyond the ±37.5° stop
+    for extra in ([], [("testbed.model", f'"{variant}"')]):
+        scn = load_scenario("experiment1", hard + extra)
+        tb, Ts = scn["testbed"], scn["plant"]["Ts"]
+        lean = HoverPlant(tb, Ts)
+        whole = HoverPlant(tb, Ts, model=compile_model(tb, Ts))
+        assert lean.model.ngeom < whole.model.ngeom and lean.model.ncam == 0
+        runs = [simulate_scenario(scn, "proposed", plant_sim=p) for p in (lean, whole)]
+        _same_run(*runs)
+        assert lean.data.qpos[1] > math.radians(37.5)          # the pitch stop acted
+        assert lean.data.nefc > 0
+        assert np.array_equal(lean.data.qpos, whole.data.qpos)
+
+
+def test_scene_data_poses_the_drawn_model_as_the_plant():
+    plant = HoverPlant(_tb(), 0.01, x0=[0.2, 0.0])
+    data = plant.scene_data()
+    assert plant.scene_model.ngeom == 22 and plant.scene_model.body("setpoint").mocapid[0] == 0
+    assert np.array_equal(data.qpos, plant.data.qpos)
+    frame = plant.scene_model.body("frame").id
+    assert np.isclose(data.xquat[frame][0], math.cos(0.1))       # the frame drawn rolled
