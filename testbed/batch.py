@@ -15,6 +15,7 @@ its scenario bit for bit.
 
 from __future__ import annotations
 
+import json
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -71,7 +72,15 @@ def simulate_testbed_batch(scenarios: list[dict], kind: str, *,
     if not scenarios:
         return []
     parts = [build_run(scn, kind) for scn in scenarios]
-    plants = [make_plant(scn) for scn in scenarios]
+    plants, first = [], {}
+    for scn in scenarios:
+        # members with the same [testbed] section share one compiled model (mj_step only
+        # reads it) and the constants derived from it
+        key = json.dumps([scn["testbed"], scn["plant"]["Ts"]], sort_keys=True, default=repr)
+        if key in first:
+            plants.append(first[key].twin(scn["plant"]["x0"]))
+        else:
+            plants.append(first.setdefault(key, make_plant(scn)))
     groups = {}
     for i, p in enumerate(parts):
         groups.setdefault(_group_key(p), []).append(i)

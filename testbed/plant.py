@@ -18,6 +18,7 @@ would run the same controller code on the real hardware.
 from __future__ import annotations
 
 import contextlib
+import copy
 import ctypes
 import functools
 import glob
@@ -198,7 +199,6 @@ class HoverPlant:
         self._mj_step = mujoco.mj_step
         self.model = compile_model(tb, Ts, visual=False) if model is None else model
         self._tb, self._scene = tb, None
-        self.data = mujoco.MjData(self.model)
         # NaN/inf must end the run, not be silently reset to the initial state.
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.nstep = steps_per_sample(self.model.opt.timestep, Ts)
@@ -225,6 +225,21 @@ class HoverPlant:
                       for axis, b in self.hold_gains.items()}
         self._setpoints = {axis: hr.setpoint_arrays(tb[f"{axis}_steps"])
                            for axis in ("pitch", "yaw")}
+        hold = {axis: self._hold.get(axis, (-1, 0.0, 0.0)) for axis in ("pitch", "yaw")}
+        self.hover = hr.Hover(float(self.counts), float(self.mixer.scale),
+                                float(self.mixer.bias), float(self.dead_zone),
+                                float(self.saturation), self.Ts, float(self.roll_range),
+                                self._roll_q, self._roll_v, int(hold["pitch"][0]),
+                                float(hold["pitch"][1]), float(hold["pitch"][2]),
+                                int(hold["yaw"][0]), float(hold["yaw"][1]),
+                                float(hold["yaw"][2]), int(self.nstep),
+                                *self._setpoints["pitch"], *self._setpoints["yaw"])
+        self._start(x0)
+
+    def _start(self, x0):
+        """A fresh ``MjData`` at (roll, roll rate) = ``x0`` (default level, at rest)."""
+        import mujoco
+        self.data = mujoco.MjData(self.model)
         self._k = 0
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(-1)
@@ -236,18 +251,27 @@ class HoverPlant:
         self._bad = {name: self.data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{name}"))]
                      for name in ("QPOS", "QVEL", "QACC")}
         mujoco.mj_forward(self.model, self.data)
-        hold = {axis: self._hold.get(axis, (-1, 0.0, 0.0)) for axis in ("pitch", "yaw")}
-        self.hover = hr.Hover(float(self.counts), float(self.mixer.scale),
-                                float(self.mixer.bias), float(self.dead_zone),
-                                float(self.saturation), self.Ts, float(self.roll_range),
-                                self._roll_q, self._roll_v, int(hold["pitch"][0]),
-                                float(hold["pitch"][1]), float(hold["pitch"][2]),
-                                int(hold["yaw"][0]), float(hold["yaw"][1]),
-                                float(hold["yaw"][2]), int(self.nstep),
-                                *self._setpoints["pitch"], *self._setpoints["yaw"])
         self.hover_state = self.new_state(1)
         self.bind(self.hover_state, 0)
         self._y, self._y_s = np.zeros(1), np.zeros(1)
+
+    def twin(self, x0=None) -> HoverPlant:
+        """Another Hover of the same ``[testbed]`` section: the compiled model and every
+        constant shared, its own ``MjData`` at (roll, roll rate) = ``x0`` -- the same plant
+        as ``HoverPlant(tb, Ts, x0)``, without compiling the model again (a batch's members).
+
+        Examples
+        --------
+        >>> from etpc.scenario import load_scenario
+        >>> plant = HoverPlant(load_scenario("experiment1")["testbed"], 0.01)
+        >>> other = plant.twin([0.1, 0.0])
+        >>> other.model is plant.model, float(other.state[0]), float(plant.state[0])
+        (True, 0.1, 0.0)
+        """
+        other = copy.copy(self)
+        other._scene = None
+        other._start(x0)
+        return other
 
     def new_state(self, batch: int, steps: int = 0):
         """A :class:`testbed.hover_rules.HoverState` for ``batch`` instances (filled by
