@@ -24,7 +24,7 @@ from etpc._jit import jit
 from . import hover_rules as hr
 
 __all__ = ["Hover", "HoverState", "quantize", "motor", "mix", "setpoint_arrays", "setpoint",
-           "hover_output", "hover_record", "hover_command", "run_hover"]
+           "hover_output", "hover_record", "hover_command", "step_model", "run_hover"]
 
 # The Hover's plain rules (testbed/hover_rules.py), compiled here for the sample loop.
 Hover, HoverState, setpoint_arrays = hr.Hover, hr.HoverState, hr.setpoint_arrays
@@ -101,12 +101,27 @@ def _diverged(hp, qpos, qvel, bound):
     return abs(roll) > hp.roll_range or max(abs(roll), abs(rate)) > bound
 
 
+@jit
+def step_model(model, free, stops, qpos):
+    """The model to step from ``qpos``: ``free`` (the same model with constraints switched
+    off) when every limited joint is at least its margin from both stops -- MuJoCo then
+    makes no constraint row, so the step is the same number for number -- else ``model``.
+    ``stops``: a row (qpos address, lower, upper, margin) per limited joint; the distances
+    are MuJoCo's own (``mj_instantiateLimit``), and NaN picks ``model``."""
+    for i in range(stops.shape[0]):
+        q = qpos[int(stops[i, 0])]
+        if not (q - stops[i, 1] >= stops[i, 3] and stops[i, 2] - q >= stops[i, 3]):
+            return model
+    return free
+
+
 @numba.njit(cache=True, nogil=True, _nrt=False)
-def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, data, qpos, qvel,
-              ctrl, w, ref, bound, k0, k1, scratch):
+def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, free, data, qpos,
+              qvel, ctrl, stops, w, ref, bound, k0, k1, scratch):
     """Samples k0..k1−1 of instance b on its MuJoCo Hover; stops (``acc.stop[b] = 3``) when
-    the physics is no longer finite or leaves the roll range or ``bound``. Releases the GIL,
-    so instances may run on several threads. ``scratch``: (2, 1) numbers of this member's."""
+    the physics is no longer finite or leaves the roll range or ``bound``. Each physics step
+    takes the model of :func:`step_model`. Releases the GIL, so instances may run on several
+    threads. ``scratch``: (2, 1) numbers of this member's."""
     y = scratch[0]
     y_s = scratch[1]
     for k in range(k0, k1):
@@ -119,7 +134,7 @@ def run_hover(c, cs, sen, ss, sc, ca, lg, acc, hp, hs, b, step_fn, model, data, 
         kn.accumulate(acc, lg, b, k, y_s, ref[k])
         hover_command(hp, hs, b, k, qpos, ca.held[b, 0] + w[b, k, 0], ctrl)
         for _ in range(hp.nstep):
-            _mj_step(step_fn, model, data)
+            _mj_step(step_fn, step_model(model, free, stops, qpos), data)
         if _diverged(hp, qpos, qvel, bound):
             acc.stop[b] = 3
             return

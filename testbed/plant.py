@@ -201,6 +201,7 @@ class HoverPlant:
         self._tb, self._scene = tb, None
         # NaN/inf must end the run, not be silently reset to the initial state.
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self._free, self._stops = _constraint_free(self.model)
         self.nstep = steps_per_sample(self.model.opt.timestep, Ts)
         self.Ts = float(Ts)
         gains = axis_gains(self.model)
@@ -328,7 +329,8 @@ class HoverPlant:
     def addresses(self):
         """What :func:`testbed.loop.run_hover` needs of this plant's MuJoCo objects."""
         d = self.data
-        return _mj_step_address(), self.model._address, d._address, d.qpos, d.qvel, d.ctrl
+        return (_mj_step_address(), self.model._address, self._free._address, d._address,
+                d.qpos, d.qvel, d.ctrl, self._stops)
 
     def run_samples(self, kernel_args, w, r, bound, k0, k1, b=0, hover_state=None):
         """Samples k0..k1−1 in the compiled loop (row b of the kernel's tuples); returns the
@@ -415,6 +417,35 @@ class HoverPlant:
         data.time = self.data.time
         mujoco.mj_kinematics(model, data)
         return data
+
+def _constraint_free(model):
+    """``(free, stops)`` for :func:`testbed.loop.step_model`: a copy of ``model`` with
+    MuJoCo's constraints switched off, and a row (qpos address, lower, upper, margin) per
+    limited joint.
+
+    The Hover's stops are joint limits, and MuJoCo makes their constraint rows only while a
+    joint is within its margin of a stop; away from the stops a step makes no row at all, and
+    the constraint stage (counting, instantiating, islands) is a tenth of the step for nothing.
+    So the loop steps ``free`` there: with no row the result is the same number for number
+    (tests/test_testbed_plant.py). When anything else could make a row (dry friction,
+    contacts, equalities, tendons, flexes, ball joints) ``free`` is ``model`` itself.
+    """
+    import mujoco
+    off = mujoco.mjtDisableBit
+    flags = model.opt.disableflags
+    rows_besides_stops = (
+        flags & off.mjDSBL_CONSTRAINT or (model.ngeom and not flags & off.mjDSBL_CONTACT)
+        or model.neq or model.ntendon or model.nflex or np.any(model.dof_frictionloss))
+    limited = [] if flags & off.mjDSBL_LIMIT else np.flatnonzero(model.jnt_limited)
+    sliding = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    if rows_besides_stops or any(int(model.jnt_type[j]) not in sliding for j in limited):
+        return model, np.zeros((0, 4))
+    stops = np.array([[model.jnt_qposadr[j], *model.jnt_range[j], model.jnt_margin[j]]
+                      for j in limited], dtype=float).reshape(-1, 4)
+    free = copy.copy(model)
+    free.opt.disableflags |= int(off.mjDSBL_CONSTRAINT)
+    return free, stops
+
 
 @functools.cache
 def _libmujoco():

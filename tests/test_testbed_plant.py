@@ -211,10 +211,13 @@ def test_stage_timers_are_back_after_a_compiled_run():
     assert plant.data.timer[step].duration > 0
 
 
-def test_physics_model_runs_exactly_like_the_whole_mjcf(tmp_path):
-    """The model the loop steps leaves out what only drawing uses, and a run on it equals one
-    on the whole MJCF bit for bit, with both stops and dry friction acting; on a variant whose
-    pitch link takes its mass from a non-colliding geom too (MuJoCo keeps that inertia)."""
+@pytest.mark.parametrize("friction", ["0", "0.002"])
+def test_physics_model_runs_exactly_like_the_whole_mjcf(tmp_path, friction):
+    """The model the loop steps leaves out what only drawing uses, and away from the stops it
+    steps with constraints off; a run equals one on the whole MJCF, and one through the
+    per-sample path (always the whole constraint stage), bit for bit, with the pitch driven
+    into its stop (and dry friction acting); also on a variant whose pitch link takes its mass
+    from a non-colliding geom (MuJoCo keeps that inertia)."""
     from etpc.runner import simulate_scenario
     from etpc.testbed.model import MODELS_DIR
     xml = (MODELS_DIR / "hover3dof.xml").read_text()
@@ -223,16 +226,20 @@ def test_physics_model_runs_exactly_like_the_whole_mjcf(tmp_path):
     variant = tmp_path / "hover-geom-mass.xml"
     variant.write_text(xml.replace(token, '<geom class="visual" type="sphere" size="0.01" '
                                           'mass="0.01"/>'))
-    hard = [("run.duration", "4"), ("testbed.friction", "0.002"),
+    hard = [("run.duration", "4"), ("testbed.friction", friction),
             ("testbed.pitch_steps", "[[0.5, 45.0]]")]           # beyond the ±37.5° stop
     for extra in ([], [("testbed.model", f'"{variant}"')]):
         scn = load_scenario("experiment1", hard + extra)
         tb, Ts = scn["testbed"], scn["plant"]["Ts"]
         lean = HoverPlant(tb, Ts)
         whole = HoverPlant(tb, Ts, model=compile_model(tb, Ts))
+        stepwise = HoverPlant(tb, Ts)
         assert lean.model.ngeom < whole.model.ngeom and lean.model.ncam == 0
+        assert (lean._free is lean.model) == (friction != "0")
         runs = [simulate_scenario(scn, "proposed", plant_sim=p) for p in (lean, whole)]
-        _same_run(*runs)
+        runs.append(simulate_scenario(scn, "proposed", [_Watcher()], plant_sim=stepwise))
+        _same_run(runs[0], runs[1])
+        _same_run(runs[0], runs[2])
         assert lean.data.qpos[1] > math.radians(37.5)          # the pitch stop acted
         assert lean.data.nefc > 0
         assert np.array_equal(lean.data.qpos, whole.data.qpos)
