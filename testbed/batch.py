@@ -18,10 +18,11 @@ from __future__ import annotations
 import json
 import os
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
-from etpc.runner import build_run
+from etpc.runner import RunParts, build_run, links_from, unknown_disturbance
 from etpc.simulate import prepare_run, result_of
 
 __all__ = ["simulate_testbed_batch"]
@@ -68,39 +69,71 @@ def simulate_testbed_batch(scenarios: list[dict], kind: str, *,
     >>> [r.summary["steps"] for r in simulate_testbed_batch(scns, "proposed")]
     [200, 200]
     """
-    from .experiments import make_plant
     if not scenarios:
         return []
-    parts = [build_run(scn, kind) for scn in scenarios]
-    plants, first = [], {}
-    for scn in scenarios:
-        # members with the same [testbed] section share one compiled model (mj_step only
-        # reads it) and the constants derived from it
-        key = json.dumps([scn["testbed"], scn["plant"]["Ts"]], sort_keys=True, default=repr)
-        if key in first:
-            plants.append(first[key].twin(scn["plant"]["x0"]))
-        else:
-            plants.append(first.setdefault(key, make_plant(scn)))
+    members = _members(scenarios, kind)
     groups = {}
-    for i, p in enumerate(parts):
-        groups.setdefault(_group_key(p), []).append(i)
+    for i, m in enumerate(members):
+        groups.setdefault(m.group, []).append(i)
     out = [None] * len(scenarios)
     workers = max(1, min(len(scenarios), threads or os.cpu_count() or 1))
     with ThreadPoolExecutor(workers) as pool:
-        for members in groups.values():
-            for i, res in zip(members, _run_group([parts[i] for i in members],
-                                                  [plants[i] for i in members], pool)):
+        for indices in groups.values():
+            for i, res in zip(indices, _run_group([members[i] for i in indices], pool)):
                 out[i] = res
     return out
 
 
-def _run_group(parts, plants, pool):
-    first = parts[0]
+def _key(value) -> str:
+    """A string equal for equal validated settings (arrays by value)."""
+    return json.dumps(value, sort_keys=True,
+                      default=lambda v: v.tolist() if hasattr(v, "tolist") else repr(v))
+
+
+@dataclass
+class _Member:
+    parts: RunParts          # the controller, sensor trigger, set-point... (shared by seeds)
+    sc_link: object          # this member's own seeded parts: links and w = ω + ω_u
+    ca_link: object
+    w: np.ndarray
+    plant: object            # its own Hover (MjData); the compiled model is shared
+    group: tuple             # :func:`_group_key` of ``parts``
+
+
+def _members(scenarios, kind):
+    """What each scenario's run needs. Scenarios that differ only in ``run.seed`` share the
+    first one's :func:`~etpc.runner.build_run` (the controller is seed-free) and get their own
+    seeded parts, the links and ω_u, exactly as ``build_run`` makes them (as
+    :func:`etpc.batch.simulate_batch` does); scenarios with the same ``[testbed]`` section
+    share one compiled model (:meth:`~testbed.plant.HoverPlant.twin`)."""
+    from .experiments import make_plant
+    built, hovers, out = {}, {}, []
+    for scn in scenarios:
+        seedless = _key({**scn, "run": {**scn["run"], "seed": None}})
+        if seedless in built:
+            parts, group = built[seedless]
+            sc_link, ca_link = links_from(scn, ideal=(kind == "delayfree"))
+            omega_u = unknown_disturbance(scn, parts.plant)
+        else:
+            parts = build_run(scn, kind)
+            group = _group_key(parts)
+            built[seedless] = parts, group
+            sc_link, ca_link, omega_u = parts.sc_link, parts.ca_link, parts.signals.omega_u
+        hover = _key([scn["testbed"], scn["plant"]["Ts"]])
+        plant = (hovers[hover].twin(scn["plant"]["x0"]) if hover in hovers
+                 else hovers.setdefault(hover, make_plant(scn)))
+        out.append(_Member(parts, sc_link, ca_link, parts.signals.omega + omega_u, plant, group))
+    return out
+
+
+def _run_group(members, pool):
+    first = members[0].parts
     steps = first.signals.steps
-    run = prepare_run(first.controller, first.sensor_trigger, [p.sc_link for p in parts],
-                      [p.ca_link for p in parts], steps, 2, True)
-    w = np.ascontiguousarray([p.signals.omega + p.signals.omega_u for p in parts], dtype=float)
+    run = prepare_run(first.controller, first.sensor_trigger, [m.sc_link for m in members],
+                      [m.ca_link for m in members], steps, 2, True)
+    w = np.ascontiguousarray([m.w for m in members], dtype=float)
     r = np.ascontiguousarray(first.signals.r, dtype=float)
+    plants = [m.plant for m in members]
     hs = plants[0].new_state(len(plants), steps)
     for b, plant in enumerate(plants):
         plant.bind(hs, b)
@@ -109,7 +142,7 @@ def _run_group(parts, plants, pool):
     stops = list(pool.map(lambda b: plants[b].run_samples(args, w, r, bound, 0, steps, b, hs),
                           range(len(plants))))
     out = [result_of(first.kind, run, b, first.controller, r, w[b], stops[b], True,
-                     p.sc_link.name, p.ca_link.name) for b, p in enumerate(parts)]
+                     m.sc_link.name, m.ca_link.name) for b, m in enumerate(members)]
     for b, (plant, res) in enumerate(zip(plants, out)):
         plant.attach_telemetry(res, hs, b)
     return out

@@ -149,7 +149,8 @@ def test_batch_members_equal_single_runs_and_the_per_sample_path():
     from etpc.testbed.experiments import make_plant, simulate_testbed
     base = [("run.duration", "3"), ("network.sc.loss", "{kind='bernoulli', p=0.2}"),
             ("network.sc.max_consecutive_losses", "2"),
-            ("testbed.pitch_steps", "[[0.5, 4.0]]"), ("testbed.yaw_steps", "[[1.0, -6.0]]")]
+            ("testbed.pitch_steps", "[[0.5, 4.0]]"), ("testbed.yaw_steps", "[[1.0, -6.0]]"),
+            ("disturbance.unknown_amplitude", "0.2")]     # seeded, like the links
     scns = [load_scenario("experiment1", base + [("run.seed", str(s))]) for s in (0, 1, 2)]
     scns.append(load_scenario("experiment1", base + [("trigger.sigma_u", "0.1")]))  # own batch
     scns.append(load_scenario("experiment1", base + [("testbed.damping", "0.01")]))
