@@ -174,8 +174,9 @@ class HoverPlant:
     ----------
     model, data : mujoco.MjModel, mujoco.MjData
         The physics the loop steps: the model without what only drawing uses
-        (:func:`testbed.model.compile_model`, ``visual=False``). To draw, use
-        :attr:`scene_model` and :meth:`scene_data`.
+        (:func:`testbed.model.compile_model`, ``visual=False``), with MuJoCo's auto-reset
+        and sensor stage switched off (``data.sensordata`` is not kept; :meth:`encoders`
+        reads the joints). To draw, use :attr:`scene_model` and :meth:`scene_data`.
     mixer : Mixer
     roll_gain : float
         K_f l / J_r of the model, rad/s² per volt of V_r − V_l.
@@ -199,8 +200,11 @@ class HoverPlant:
         self._mj_step = mujoco.mj_step
         self.model = compile_model(tb, Ts, visual=False) if model is None else model
         self._tb, self._scene = tb, None
-        # NaN/inf must end the run, not be silently reset to the initial state.
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        # NaN/inf must end the run, not be silently reset to the initial state; the encoders
+        # are read from qpos at the sample instant, so MuJoCo's sensor stage (a few per cent
+        # of a step) is skipped: it only fills data.sensordata, never the physics
+        off = mujoco.mjtDisableBit
+        self.model.opt.disableflags |= int(off.mjDSBL_AUTORESET) | int(off.mjDSBL_SENSOR)
         self._free, self._stops = _constraint_free(self.model)
         self.nstep = steps_per_sample(self.model.opt.timestep, Ts)
         self.Ts = float(Ts)
