@@ -10,6 +10,12 @@ against the bare loop script for the same 1200 s. Targets: single >= 1000x real 
 the baseline; batched >= 2000x per core. Each figure is the best of ``repeats`` runs (the
 machine is shared).
 
+Two more figures tell where the time goes: the physics floor, the test-bed's own physics
+alone (its physics model stepped from compiled code at the default timestep, as the loop
+steps it, nothing else), and the share of that floor the batch reaches. ``_cpu`` figures
+divide by the process's CPU time instead of the wall time: on a shared machine they move less
+(other processes' time is not counted), so they are the ones to compare between runs.
+
 Run: ``python benchmarks/bench_testbed.py [--duration S]``.
 """
 
@@ -20,19 +26,44 @@ import subprocess
 import sys
 import time
 
+import numba
+
 from etpc.scenario import load_scenario
 from etpc.testbed.batch import simulate_testbed_batch
 from etpc.testbed.experiments import simulate_testbed
+from etpc.testbed.loop import _mj_step
 from etpc.testbed.model import MODELS_DIR
+from etpc.testbed.plant import HoverPlant, _stage_timers_off
 
 
 def _best(func, repeats):
-    times = []
+    """(wall, CPU) seconds of ``func()``, each the least of ``repeats`` calls."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         func()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return min(wall), min(cpu)
+
+
+@numba.njit(nogil=True)
+def _steps(fn, model, data, n):
+    for _ in range(n):
+        _mj_step(fn, model, data)
+
+
+def physics_floor(duration, repeats):
+    """(wall, CPU) seconds of the test-bed's physics alone over ``duration`` s: the compiled
+    loop's ``mj_step`` calls on its physics model (away from the stops, at the default
+    timestep, the motors at the bias voltage), without the controller, links or adapter."""
+    plant = HoverPlant(load_scenario("experiment1")["testbed"], 0.01)
+    plant.data.ctrl[:] = plant.mixer.bias
+    fn, model, free, data = plant.addresses()[:4]
+    n = int(round(duration / plant.model.opt.timestep))
+    _steps(fn, free, data, 10)                                    # compile
+    with _stage_timers_off():
+        return _best(lambda: _steps(fn, free, data, n), repeats)
 
 
 def bare_mj_step(duration):
@@ -82,19 +113,28 @@ def measure(repeats=3, duration=60.0, batch=16, process_duration=1200.0):
     over = [("controller.kind", "proposed"), ("run.duration", str(duration))]
     scn = load_scenario("experiment1", over)
     simulate_testbed(load_scenario("experiment1", [("run.duration", "1")]), "proposed")  # warm
-    t_bare = _best(lambda: bare_mj_step(duration), repeats)
-    t_single = _best(lambda: simulate_testbed(scn, "proposed"), repeats)
+    t_bare = _best(lambda: bare_mj_step(duration), repeats)[0]
+    t_floor, c_floor = physics_floor(duration, repeats)
+    t_single, c_single = _best(lambda: simulate_testbed(scn, "proposed"), repeats)
     seeds = [load_scenario("experiment1", over + [("run.seed", str(s))]) for s in range(batch)]
-    t_batch = _best(lambda: simulate_testbed_batch(seeds, "proposed", threads=1), repeats)
+    simulate_testbed_batch(seeds[:2], "proposed", threads=1)                  # warm
+    t_batch, c_batch = _best(lambda: simulate_testbed_batch(seeds, "proposed", threads=1),
+                             repeats)
     etpc_process, bare_process = processes(process_duration, repeats)
     return {"process_etpc_testbed_1200s_s": etpc_process,
             "process_bare_mj_step_1200s_s": bare_process,
             "process_speedup_over_bare_mj_step": bare_process / etpc_process,
             "bare_mj_step_1ms_realtime_factor": duration / t_bare,
+            "physics_floor_realtime_factor": duration / t_floor,
+            "physics_floor_realtime_factor_cpu": duration / c_floor,
             "testbed_realtime_factor": duration / t_single,
+            "testbed_realtime_factor_cpu": duration / c_single,
             "testbed_speedup_over_bare_mj_step": t_bare / t_single,
             "testbed_batch_realtime_factor_per_core": batch * duration / t_batch,
-            "physics_timestep": scn["testbed"]["physics_timestep"]}
+            "testbed_batch_realtime_factor_per_core_cpu": batch * duration / c_batch,
+            "testbed_batch_speedup_over_bare_mj_step": batch * t_bare / t_batch,
+            "testbed_batch_share_of_physics_floor_cpu": batch * c_floor / c_batch,
+            "physics_timestep_ms": 1e3 * scn["testbed"]["physics_timestep"]}
 
 
 if __name__ == "__main__":
@@ -105,4 +145,4 @@ if __name__ == "__main__":
     args = ap.parse_args()
     for name, value in measure(args.repeats, args.duration,
                                process_duration=args.process_duration).items():
-        print(f"{name:40s} {value:10.1f}")
+        print(f"{name:44s} {value:10.2f}")

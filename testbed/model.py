@@ -50,9 +50,13 @@ def route_mujoco_warnings() -> None:
     mujoco.set_mju_user_warning(_mujoco_warning)
 
 
-def model_path(tb):
-    """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene)."""
-    return Path(tb["model"]) if tb["model"] else MODELS_DIR / "scene.xml"
+def model_path(tb, visual: bool = True):
+    """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene; for the
+    physics alone, ``visual=False``, the Hover it includes, ``hover3dof.xml``: the scene adds
+    only the lab, lights, a camera and the set-point ghost)."""
+    if tb["model"]:
+        return Path(tb["model"])
+    return MODELS_DIR / ("scene.xml" if visual else "hover3dof.xml")
 
 
 def steps_per_sample(timestep, Ts):
@@ -185,7 +189,7 @@ def compile_model(tb, Ts, visual: bool = True):
     import mujoco
     route_mujoco_warnings()
     steps_per_sample(tb["physics_timestep"], Ts)
-    path = model_path(tb)
+    path = model_path(tb, visual)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:
