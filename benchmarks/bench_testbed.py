@@ -36,15 +36,21 @@ from etpc.testbed.model import MODELS_DIR
 from etpc.testbed.plant import HoverPlant, _stage_timers_off
 
 
-def _best(func, repeats):
-    """(wall, CPU) seconds of ``func()``, each the least of ``repeats`` calls."""
-    wall, cpu = [], []
+def _timed(func):
+    """(wall, CPU) seconds of ``func()``."""
+    start, start_cpu = time.perf_counter(), time.process_time()
+    func()
+    return time.perf_counter() - start, time.process_time() - start_cpu
+
+
+def _best(funcs, repeats):
+    """{name: (wall, CPU)} of each ``funcs[name]()``, each the least of ``repeats`` calls;
+    the calls alternate, so that every figure gets the same spells of a shared machine."""
+    times = {name: [] for name in funcs}
     for _ in range(repeats):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        func()
-        wall.append(time.perf_counter() - start)
-        cpu.append(time.process_time() - start_cpu)
-    return min(wall), min(cpu)
+        for name, func in funcs.items():
+            times[name].append(_timed(func))
+    return {name: (min(t[0] for t in ts), min(t[1] for t in ts)) for name, ts in times.items()}
 
 
 @numba.njit(nogil=True)
@@ -53,8 +59,8 @@ def _steps(fn, model, data, n):
         _mj_step(fn, model, data)
 
 
-def physics_floor(duration, repeats):
-    """(wall, CPU) seconds of the test-bed's physics alone over ``duration`` s: the compiled
+def physics_floor(duration):
+    """A function running the test-bed's physics alone for ``duration`` s: the compiled
     loop's ``mj_step`` calls on its physics model (away from the stops, at the default
     timestep, the motors at the bias voltage), without the controller, links or adapter."""
     plant = HoverPlant(load_scenario("experiment1")["testbed"], 0.01)
@@ -62,21 +68,26 @@ def physics_floor(duration, repeats):
     fn, model, free, data = plant.addresses()[:4]
     n = int(round(duration / plant.model.opt.timestep))
     _steps(fn, free, data, 10)                                    # compile
-    with _stage_timers_off():
-        return _best(lambda: _steps(fn, free, data, n), repeats)
+
+    def run(plant=plant):        # the plant owns the MuJoCo memory the addresses point at
+        with _stage_timers_off():
+            _steps(fn, free, data, n)
+    return run
 
 
 def bare_mj_step(duration):
-    """Wall time of a bare Python ``mj_step`` loop over scene.xml at 1 ms for ``duration`` s."""
+    """A function running a bare Python ``mj_step`` loop over scene.xml at 1 ms for
+    ``duration`` s (the model loaded once, outside it)."""
     import mujoco
     model = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "scene.xml"))
     model.opt.timestep = 0.001
     data = mujoco.MjData(model)
     step = mujoco.mj_step
-    start = time.perf_counter()
-    for _ in range(int(round(duration / 0.001))):
-        step(model, data)
-    return time.perf_counter() - start
+
+    def run():
+        for _ in range(int(round(duration / 0.001))):
+            step(model, data)
+    return run
 
 
 BARE = """
@@ -113,13 +124,15 @@ def measure(repeats=3, duration=60.0, batch=16, process_duration=1200.0):
     over = [("controller.kind", "proposed"), ("run.duration", str(duration))]
     scn = load_scenario("experiment1", over)
     simulate_testbed(load_scenario("experiment1", [("run.duration", "1")]), "proposed")  # warm
-    t_bare = _best(lambda: bare_mj_step(duration), repeats)[0]
-    t_floor, c_floor = physics_floor(duration, repeats)
-    t_single, c_single = _best(lambda: simulate_testbed(scn, "proposed"), repeats)
     seeds = [load_scenario("experiment1", over + [("run.seed", str(s))]) for s in range(batch)]
     simulate_testbed_batch(seeds[:2], "proposed", threads=1)                  # warm
-    t_batch, c_batch = _best(lambda: simulate_testbed_batch(seeds, "proposed", threads=1),
-                             repeats)
+    best = _best({"bare": bare_mj_step(duration), "floor": physics_floor(duration),
+                  "single": lambda: simulate_testbed(scn, "proposed"),
+                  "batch": lambda: simulate_testbed_batch(seeds, "proposed", threads=1)},
+                 repeats)
+    t_bare = best["bare"][0]
+    (t_floor, c_floor), (t_single, c_single), (t_batch, c_batch) = (
+        best["floor"], best["single"], best["batch"])
     etpc_process, bare_process = processes(process_duration, repeats)
     return {"process_etpc_testbed_1200s_s": etpc_process,
             "process_bare_mj_step_1200s_s": bare_process,

@@ -422,6 +422,7 @@ class HoverPlant:
         mujoco.mj_kinematics(model, data)
         return data
 
+
 def _constraint_free(model):
     """``(free, stops)`` for :func:`testbed.loop.step_model`: a copy of ``model`` with
     MuJoCo's constraints switched off, and a row (qpos address, lower, upper, margin) per
@@ -477,8 +478,8 @@ def _stage_timers_off():
     """Run the compiled loop without MuJoCo's stage timers.
 
     The Python bindings install a time callback (``mjcb_time``) so that ``MjData.timer``
-    profiles each stage of ``mj_step``; it reads the clock about a dozen times per step, a
-    quarter of a step of this small model (docs/testbed.md). The timers feed only
+    profiles each stage of ``mj_step``; it reads the clock about a dozen times per step, about
+    a fifth of a step of this small model (docs/testbed.md). The timers feed only
     ``MjData.timer``, never the physics, so a run is the same number for number without them.
     The callback is process-wide: it is cleared while any compiled run is in progress (a
     batch's threads share one count) and put back when the last one ends.
