@@ -11,8 +11,9 @@ the baseline; batched >= 2000x per core. Each figure is the best of ``repeats`` 
 machine is shared).
 
 Two more figures tell where the time goes: the physics floor, the test-bed's own physics
-alone (its physics model stepped from compiled code at the default timestep, as the loop
-steps it, nothing else), and the share of that floor the batch reaches. ``_cpu`` figures
+alone (the motor voltages of one run replayed on fresh Hovers of the batch's size, stepped
+from compiled code as the loop steps them, nothing else), and the share of that floor the
+batch reaches. ``_cpu`` figures
 divide by the process's CPU time instead of the wall time: on a shared machine they move less
 (other processes' time is not counted), so they are the ones to compare between runs.
 
@@ -27,11 +28,12 @@ import sys
 import time
 
 import numba
+import numpy as np
 
 from etpc.scenario import load_scenario
 from etpc.testbed.batch import simulate_testbed_batch
 from etpc.testbed.experiments import simulate_testbed
-from etpc.testbed.loop import _mj_step
+from etpc.testbed.loop import _mj_step, step_model
 from etpc.testbed.model import MODELS_DIR
 from etpc.testbed.plant import HoverPlant, _stage_timers_off
 
@@ -54,25 +56,36 @@ def _best(funcs, repeats):
 
 
 @numba.njit(nogil=True)
-def _steps(fn, model, data, n):
-    for _ in range(n):
-        _mj_step(fn, model, data)
+def _replay(fn, model, free, stops, data, qpos, ctrl, volts, nstep):
+    for k in range(volts.shape[0]):
+        for i in range(volts.shape[1]):
+            ctrl[i] = volts[k, i]
+        for _ in range(nstep):
+            _mj_step(fn, step_model(model, free, stops, qpos), data)
 
 
-def physics_floor(duration):
-    """A function running the test-bed's physics alone for ``duration`` s: the compiled
-    loop's ``mj_step`` calls on its physics model (away from the stops, at the default
-    timestep, the motors at the bias voltage), without the controller, links or adapter."""
-    plant = HoverPlant(load_scenario("experiment1")["testbed"], 0.01)
-    plant.data.ctrl[:] = plant.mixer.bias
-    fn, model, free, data = plant.addresses()[:4]
-    n = int(round(duration / plant.model.opt.timestep))
-    _steps(fn, free, data, 10)                                    # compile
+def physics_floor(scn, copies):
+    """A function running the physics of ``copies`` runs of ``scn`` alone: the motor voltages
+    of one ``simulate_testbed`` run replayed on fresh Hovers, stepped as the compiled loop
+    steps them (:func:`testbed.loop.step_model`), without controller, links, adapter or log.
+    Returns the function and the simulated seconds it covers."""
+    run = simulate_testbed(scn, "proposed")
+    volts = np.ascontiguousarray(run.log["motors"][1:])    # row k + 1: the volts over sample k
+    plant = HoverPlant(scn["testbed"], scn["plant"]["Ts"])
+    fn, model, free, data, qpos, qvel, ctrl, stops = plant.addresses()
+    _replay(fn, model, free, stops, data, qpos, ctrl, volts[:2], plant.nstep)   # compile
 
-    def run(plant=plant):        # the plant owns the MuJoCo memory the addresses point at
+    import mujoco
+    hovers = [plant.twin() for _ in range(copies)]
+
+    def replay():
+        for hover in hovers:
+            mujoco.mj_resetData(hover.model, hover.data)
         with _stage_timers_off():
-            _steps(fn, free, data, n)
-    return run
+            for hover in hovers:
+                a = hover.addresses()
+                _replay(a[0], a[1], a[2], a[7], a[3], a[4], a[6], volts, hover.nstep)
+    return replay, copies * len(volts) * plant.Ts
 
 
 def bare_mj_step(duration):
@@ -126,7 +139,8 @@ def measure(repeats=3, duration=60.0, batch=16, process_duration=1200.0):
     simulate_testbed(load_scenario("experiment1", [("run.duration", "1")]), "proposed")  # warm
     seeds = [load_scenario("experiment1", over + [("run.seed", str(s))]) for s in range(batch)]
     simulate_testbed_batch(seeds[:2], "proposed", threads=1)                  # warm
-    best = _best({"bare": bare_mj_step(duration), "floor": physics_floor(duration),
+    floor, floor_s = physics_floor(scn, batch)
+    best = _best({"bare": bare_mj_step(duration), "floor": floor,
                   "single": lambda: simulate_testbed(scn, "proposed"),
                   "batch": lambda: simulate_testbed_batch(seeds, "proposed", threads=1)},
                  repeats)
@@ -138,15 +152,16 @@ def measure(repeats=3, duration=60.0, batch=16, process_duration=1200.0):
             "process_bare_mj_step_1200s_s": bare_process,
             "process_speedup_over_bare_mj_step": bare_process / etpc_process,
             "bare_mj_step_1ms_realtime_factor": duration / t_bare,
-            "physics_floor_realtime_factor": duration / t_floor,
-            "physics_floor_realtime_factor_cpu": duration / c_floor,
+            "physics_floor_realtime_factor": floor_s / t_floor,
+            "physics_floor_realtime_factor_cpu": floor_s / c_floor,
             "testbed_realtime_factor": duration / t_single,
             "testbed_realtime_factor_cpu": duration / c_single,
             "testbed_speedup_over_bare_mj_step": t_bare / t_single,
             "testbed_batch_realtime_factor_per_core": batch * duration / t_batch,
             "testbed_batch_realtime_factor_per_core_cpu": batch * duration / c_batch,
             "testbed_batch_speedup_over_bare_mj_step": batch * t_bare / t_batch,
-            "testbed_batch_share_of_physics_floor_cpu": batch * c_floor / c_batch,
+            "testbed_batch_share_of_physics_floor_cpu": c_floor / floor_s * batch * duration
+                                                         / c_batch,
             "physics_timestep_ms": 1e3 * scn["testbed"]["physics_timestep"]}
 
 
