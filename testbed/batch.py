@@ -2,15 +2,16 @@
 
 :func:`simulate_testbed_batch` builds, for each scenario, exactly what
 :func:`testbed.experiments.simulate_testbed` builds (controller, links, signals, a
-:class:`~testbed.plant.HoverPlant` with its own ``MjData``), puts the members that share a
-controller into one batch of the compiled loop's state (:mod:`etpc.kernel`, the instance as
-leading axis) and advances each member with :func:`testbed.loop.run_hover`: the controller, the
-links and the plant adapter are compiled, and MuJoCo's ``mj_step`` is called from compiled
-code, so no Python runs per sample. Members run on a thread pool (the compiled loop releases
-the GIL; each member touches only its own ``MjData`` and its own rows). One ``MjData`` per
-instance measured faster than ``mujoco.rollout`` here: a rollout call per sample costs more
-than the sample's own physics (docs/testbed.md). A member's result equals the single run of
-its scenario bit for bit.
+:class:`~testbed.plant.HoverPlant` with its own ``MjData``; scenarios that differ only in
+``run.seed`` share one controller, those with the same ``[testbed]`` section one compiled
+model), puts the members that share a controller into one batch of the compiled loop's state
+(:mod:`etpc.kernel`, the instance as leading axis) and advances each member with
+:func:`testbed.loop.run_hover`: the controller, the links and the plant adapter are compiled,
+and MuJoCo's ``mj_step`` is called from compiled code, so no Python runs per sample. Members
+run on a thread pool (the compiled loop releases the GIL; each member touches only its own
+``MjData`` and its own rows). One ``MjData`` per instance measured faster than
+``mujoco.rollout`` here: a rollout call per sample costs more than the sample's own physics
+(docs/testbed.md). A member's result equals the single run of its scenario bit for bit.
 """
 
 from __future__ import annotations
