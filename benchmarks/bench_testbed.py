@@ -71,20 +71,22 @@ def physics_floor(scn, copies):
     Returns the function and the simulated seconds it covers."""
     run = simulate_testbed(scn, "proposed")
     volts = np.ascontiguousarray(run.log["motors"][1:])    # row k + 1: the volts over sample k
-    plant = HoverPlant(scn["testbed"], scn["plant"]["Ts"])
-    fn, model, free, data, qpos, qvel, ctrl, stops = plant.addresses()
-    _replay(fn, model, free, stops, data, qpos, ctrl, volts[:2], plant.nstep)   # compile
-
     import mujoco
+    plant = HoverPlant(scn["testbed"], scn["plant"]["Ts"])
     hovers = [plant.twin() for _ in range(copies)]
+
+    def replay_one(hover, rows):
+        fn, model, free, data, qpos, _, ctrl, stops = hover.addresses()
+        _replay(fn, model, free, stops, data, qpos, ctrl, rows, hover.nstep)
+
+    replay_one(plant, volts[:2])                                          # compile
 
     def replay():
         for hover in hovers:
             mujoco.mj_resetData(hover.model, hover.data)
         with _stage_timers_off():
             for hover in hovers:
-                a = hover.addresses()
-                _replay(a[0], a[1], a[2], a[7], a[3], a[4], a[6], volts, hover.nstep)
+                replay_one(hover, volts)
     return replay, copies * len(volts) * plant.Ts
 
 
