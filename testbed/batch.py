@@ -112,15 +112,14 @@ def _members(scenarios, kind):
     for scn in scenarios:
         seedless = _key({**scn, "run": {**scn["run"], "seed": None}})
         if seedless in built:
-            parts, group = built[seedless]
+            parts, group, hover = built[seedless]
             sc_link, ca_link = links_from(scn, ideal=(kind == "delayfree"))
             omega_u = unknown_disturbance(scn, parts.plant)
         else:
             parts = build_run(scn, kind)
-            group = _group_key(parts)
-            built[seedless] = parts, group
+            group, hover = _group_key(parts), _key([scn["testbed"], scn["plant"]["Ts"]])
+            built[seedless] = parts, group, hover
             sc_link, ca_link, omega_u = parts.sc_link, parts.ca_link, parts.signals.omega_u
-        hover = _key([scn["testbed"], scn["plant"]["Ts"]])
         plant = (hovers[hover].twin(scn["plant"]["x0"]) if hover in hovers
                  else hovers.setdefault(hover, make_plant(scn)))
         out.append(_Member(parts, sc_link, ca_link, parts.signals.omega + omega_u, plant, group))
