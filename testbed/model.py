@@ -15,6 +15,10 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = ["TestbedError", "MujocoWarning", "MODELS_DIR", "model_path", "steps_per_sample",
            "check_inertia", "compile_model", "route_mujoco_warnings"]
@@ -50,7 +54,7 @@ def route_mujoco_warnings() -> None:
     mujoco.set_mju_user_warning(_mujoco_warning)
 
 
-def model_path(tb, visual: bool = True):
+def model_path(tb: dict, visual: bool = True) -> Path:
     """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene; for the
     physics alone, ``visual=False``, the Hover it includes, ``hover3dof.xml``: the scene adds
     only the lab, lights, a camera and the set-point ghost)."""
@@ -154,7 +158,7 @@ def _physics_only(spec):
         spec.delete(ghost)
 
 
-def compile_model(tb, Ts, visual: bool = True):
+def compile_model(tb: dict, Ts: float, visual: bool = True) -> mujoco.MjModel:
     """Load the MJCF named by ``tb``, apply its parameters and compile it.
 
     Parameters

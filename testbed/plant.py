@@ -25,6 +25,7 @@ import glob
 import math
 import os
 import threading
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from etpc._aot import Entry
 
 from . import hover_rules as hr
 from .model import TestbedError, compile_model, steps_per_sample
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: :func:`testbed.loop.run_hover`, served ahead-of-time compiled (:mod:`etpc._aot`); the
 #: compiled :mod:`testbed.loop` (and numba) is imported only for the JIT paths.
@@ -260,7 +264,7 @@ class HoverPlant:
         self.bind(self.hover_state, 0)
         self._y, self._y_s = np.zeros(1), np.zeros(1)
 
-    def twin(self, x0=None) -> HoverPlant:
+    def twin(self, x0: np.typing.ArrayLike | None = None) -> HoverPlant:
         """Another Hover of the same ``[testbed]`` section: the compiled model and every
         constant shared, its own ``MjData`` at (roll, roll rate) = ``x0`` -- the same plant
         as ``HoverPlant(tb, Ts, x0)``, without compiling the model again (a batch's members).
@@ -398,7 +402,7 @@ class HoverPlant:
         return hover_scene(self.scene_model)
 
     @property
-    def scene_model(self):
+    def scene_model(self) -> mujoco.MjModel:
         """The whole MJCF, visual geoms, cameras, lights and ghost included, for drawing
         (compiled from the same ``[testbed]`` section on first use)."""
         if self._scene is None:
@@ -410,7 +414,7 @@ class HoverPlant:
             self._scene = (model, mujoco.MjData(model))
         return self._scene[0]
 
-    def scene_data(self):
+    def scene_data(self) -> mujoco.MjData:
         """The ``MjData`` of :attr:`scene_model` posed as the plant is now (joint angles
         and rates copied, positions computed); its mocap ghost is the caller's to pose."""
         import mujoco
