@@ -17,6 +17,10 @@ import os
 import sys
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = ["TestbedError", "MujocoWarning", "MODELS_DIR", "model_path", "steps_per_sample",
            "check_inertia", "compile_model", "route_mujoco_warnings", "import_headless"]
@@ -71,9 +75,13 @@ def import_headless() -> None:
         del os.environ["MUJOCO_GL"]
 
 
-def model_path(tb):
-    """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene)."""
-    return Path(tb["model"]) if tb["model"] else MODELS_DIR / "scene.xml"
+def model_path(tb: dict, visual: bool = True) -> Path:
+    """The MJCF file of a ``[testbed]`` section (``model = ""``: the built-in scene; for the
+    physics alone, ``visual=False``, the Hover it includes, ``hover3dof.xml``: the scene adds
+    only the lab, lights, a camera and the set-point ghost)."""
+    if tb["model"]:
+        return Path(tb["model"])
+    return MODELS_DIR / ("scene.xml" if visual else "hover3dof.xml")
 
 
 def steps_per_sample(timestep, Ts):
@@ -157,7 +165,21 @@ def _set_physics(spec, tb, path):
         site.pos = direction / np.linalg.norm(direction) * tb["arm_length"]
 
 
-def compile_model(tb, Ts):
+def _physics_only(spec):
+    """Leave out of ``spec`` what only drawing uses, so that ``mj_step`` does not pay for it:
+    geoms that collide with nothing (MuJoCo's ``discardvisual``, which keeps the inertia they
+    would give), materials, textures, cameras, lights and the set-point ghost (the mocap
+    body ``setpoint``). The dynamics are the same number for number (tests/test_testbed_plant.py).
+    """
+    spec.compiler.discardvisual = True
+    for item in [*spec.cameras, *spec.lights]:
+        spec.delete(item)
+    ghost = spec.body("setpoint")
+    if ghost is not None and ghost.mocap:
+        spec.delete(ghost)
+
+
+def compile_model(tb: dict, Ts: float, visual: bool = True) -> mujoco.MjModel:
     """Load the MJCF named by ``tb``, apply its parameters and compile it.
 
     Parameters
@@ -166,10 +188,21 @@ def compile_model(tb, Ts):
         The validated ``[testbed]`` section of a scenario.
     Ts : float
         Sampling period (the timestep must divide it).
+    visual : bool
+        Keep what only drawing uses (geoms that collide with nothing, cameras, lights, the
+        set-point ghost). ``False`` gives the physics model the test-bed steps: the same
+        dynamics, bit for bit, for about a tenth less time per step.
 
     Returns
     -------
     mujoco.MjModel
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> tb = load_scenario("experiment1")["testbed"]
+    >>> compile_model(tb, 0.01).ngeom, compile_model(tb, 0.01, visual=False).ngeom
+    (22, 0)
 
     Raises
     ------
@@ -181,7 +214,7 @@ def compile_model(tb, Ts):
     import mujoco
     route_mujoco_warnings()
     steps_per_sample(tb["physics_timestep"], Ts)
-    path = model_path(tb)
+    path = model_path(tb, visual)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:
@@ -206,6 +239,8 @@ def compile_model(tb, Ts):
             for sensor in [s for s in spec.sensors if s.objname == axis]:
                 spec.delete(sensor)  # its encoder goes with the joint
             spec.delete(joints[axis])
+    if not visual:
+        _physics_only(spec)
     try:
         return spec.compile()
     except ValueError as exc:

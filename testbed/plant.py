@@ -17,11 +17,15 @@ would run the same controller code on the real hardware.
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import ctypes
 import functools
 import glob
 import math
 import os
+import threading
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +33,9 @@ from etpc._aot import Entry
 
 from . import hover_rules as hr
 from .model import TestbedError, compile_model, steps_per_sample
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: :func:`testbed.loop.run_hover`, served ahead-of-time compiled (:mod:`etpc._aot`); the
 #: compiled :mod:`testbed.loop` (and numba) is imported only for the JIT paths.
@@ -163,12 +170,17 @@ class HoverPlant:
     x0 : array_like, optional
         Initial (roll, roll rate) in rad, rad/s; default level and at rest.
     model : mujoco.MjModel, optional
-        An already compiled model (default: :func:`testbed.model.compile_model`).
+        The physics model, already compiled from ``tb`` (plants of one batch with the same
+        ``[testbed]`` section share one; ``mj_step`` only reads it). Default:
+        ``compile_model(tb, Ts, visual=False)``.
 
     Attributes
     ----------
     model, data : mujoco.MjModel, mujoco.MjData
-        For rendering; the loop never touches them.
+        The physics the loop steps: the model without what only drawing uses
+        (:func:`testbed.model.compile_model`, ``visual=False``), with MuJoCo's auto-reset
+        and sensor stage switched off (``data.sensordata`` is not kept; :meth:`encoders`
+        reads the joints). To draw, use :attr:`scene_model` and :meth:`scene_data`.
     mixer : Mixer
     roll_gain : float
         K_f l / J_r of the model, rad/s² per volt of V_r − V_l.
@@ -190,10 +202,14 @@ class HoverPlant:
     def __init__(self, tb, Ts, x0=None, model=None):
         import mujoco
         self._mj_step = mujoco.mj_step
-        self.model = compile_model(tb, Ts) if model is None else model
-        self.data = mujoco.MjData(self.model)
-        # NaN/inf must end the run, not be silently reset to the initial state.
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self.model = compile_model(tb, Ts, visual=False) if model is None else model
+        self._tb, self._scene = tb, None
+        # NaN/inf must end the run, not be silently reset to the initial state; the encoders
+        # are read from qpos at the sample instant, so MuJoCo's sensor stage (a few per cent
+        # of a step) is skipped: it only fills data.sensordata, never the physics
+        off = mujoco.mjtDisableBit
+        self.model.opt.disableflags |= int(off.mjDSBL_AUTORESET) | int(off.mjDSBL_SENSOR)
+        self._free, self._stops = _constraint_free(self.model)
         self.nstep = steps_per_sample(self.model.opt.timestep, Ts)
         self.Ts = float(Ts)
         gains = axis_gains(self.model)
@@ -218,6 +234,21 @@ class HoverPlant:
                       for axis, b in self.hold_gains.items()}
         self._setpoints = {axis: hr.setpoint_arrays(tb[f"{axis}_steps"])
                            for axis in ("pitch", "yaw")}
+        hold = {axis: self._hold.get(axis, (-1, 0.0, 0.0)) for axis in ("pitch", "yaw")}
+        self.hover = hr.Hover(float(self.counts), float(self.mixer.scale),
+                                float(self.mixer.bias), float(self.dead_zone),
+                                float(self.saturation), self.Ts, float(self.roll_range),
+                                self._roll_q, self._roll_v, int(hold["pitch"][0]),
+                                float(hold["pitch"][1]), float(hold["pitch"][2]),
+                                int(hold["yaw"][0]), float(hold["yaw"][1]),
+                                float(hold["yaw"][2]), int(self.nstep),
+                                *self._setpoints["pitch"], *self._setpoints["yaw"])
+        self._start(x0)
+
+    def _start(self, x0):
+        """A fresh ``MjData`` at (roll, roll rate) = ``x0`` (default level, at rest)."""
+        import mujoco
+        self.data = mujoco.MjData(self.model)
         self._k = 0
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(-1)
@@ -229,18 +260,27 @@ class HoverPlant:
         self._bad = {name: self.data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{name}"))]
                      for name in ("QPOS", "QVEL", "QACC")}
         mujoco.mj_forward(self.model, self.data)
-        hold = {axis: self._hold.get(axis, (-1, 0.0, 0.0)) for axis in ("pitch", "yaw")}
-        self.hover = hr.Hover(float(self.counts), float(self.mixer.scale),
-                                float(self.mixer.bias), float(self.dead_zone),
-                                float(self.saturation), self.Ts, float(self.roll_range),
-                                self._roll_q, self._roll_v, int(hold["pitch"][0]),
-                                float(hold["pitch"][1]), float(hold["pitch"][2]),
-                                int(hold["yaw"][0]), float(hold["yaw"][1]),
-                                float(hold["yaw"][2]), int(self.nstep),
-                                *self._setpoints["pitch"], *self._setpoints["yaw"])
         self.hover_state = self.new_state(1)
         self.bind(self.hover_state, 0)
         self._y, self._y_s = np.zeros(1), np.zeros(1)
+
+    def twin(self, x0: np.typing.ArrayLike | None = None) -> HoverPlant:
+        """Another Hover of the same ``[testbed]`` section: the compiled model and every
+        constant shared, its own ``MjData`` at (roll, roll rate) = ``x0`` -- the same plant
+        as ``HoverPlant(tb, Ts, x0)``, without compiling the model again (a batch's members).
+
+        Examples
+        --------
+        >>> from etpc.scenario import load_scenario
+        >>> plant = HoverPlant(load_scenario("experiment1")["testbed"], 0.01)
+        >>> other = plant.twin([0.1, 0.0])
+        >>> other.model is plant.model, float(other.state[0]), float(plant.state[0])
+        (True, 0.1, 0.0)
+        """
+        other = copy.copy(self)
+        other._scene = None
+        other._start(x0)
+        return other
 
     def new_state(self, batch: int, steps: int = 0):
         """A :class:`testbed.hover_rules.HoverState` for ``batch`` instances (filled by
@@ -297,7 +337,8 @@ class HoverPlant:
     def addresses(self):
         """What :func:`testbed.loop.run_hover` needs of this plant's MuJoCo objects."""
         d = self.data
-        return _mj_step_address(), self.model._address, d._address, d.qpos, d.qvel, d.ctrl
+        return (_mj_step_address(), self.model._address, self._free._address, d._address,
+                d.qpos, d.qvel, d.ctrl, self._stops)
 
     def run_samples(self, kernel_args, w, r, bound, k0, k1, b=0, hover_state=None):
         """Samples k0..k1−1 in the compiled loop (row b of the kernel's tuples); returns the
@@ -306,8 +347,9 @@ class HoverPlant:
         # batch's members run on threads, and only numba's dispatcher releases the GIL.
         hs = self.hover_state if hover_state is None else hover_state
         run = _RUN_HOVER if hover_state is None else _loop().run_hover
-        run(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound), k0, k1,
-            np.zeros((2, 1)))
+        with _stage_timers_off():
+            run(*kernel_args, self.hover, hs, b, *self.addresses(), w, r, float(bound), k0, k1,
+                np.zeros((2, 1)))
         acc = kernel_args[-1]
         self._k = int(acc.k_done[b])
         if not acc.stop[b]:
@@ -357,15 +399,105 @@ class HoverPlant:
         """The Hover for Foxglove's 3-D panel (:func:`testbed.scene3d.hover_scene`): the
         recorder writes it as ``/scene`` and the joint angles of :meth:`telemetry` as ``/tf``."""
         from .scene3d import hover_scene
-        return hover_scene(self.model)
+        return hover_scene(self.scene_model)
+
+    @property
+    def scene_model(self) -> mujoco.MjModel:
+        """The whole MJCF, visual geoms, cameras, lights and ghost included, for drawing
+        (compiled from the same ``[testbed]`` section on first use)."""
+        if self._scene is None:
+            import mujoco
+            model = compile_model(self._tb, self.Ts)
+            if model.nq != self.model.nq or model.nv != self.model.nv:
+                raise TestbedError("testbed.model: the drawn model and the physics model "
+                                   "have different joints")
+            self._scene = (model, mujoco.MjData(model))
+        return self._scene[0]
+
+    def scene_data(self) -> mujoco.MjData:
+        """The ``MjData`` of :attr:`scene_model` posed as the plant is now (joint angles
+        and rates copied, positions computed); its mocap ghost is the caller's to pose."""
+        import mujoco
+        model = self.scene_model
+        data = self._scene[1]
+        data.qpos[:] = self.data.qpos
+        data.qvel[:] = self.data.qvel
+        data.time = self.data.time
+        mujoco.mj_kinematics(model, data)
+        return data
+
+
+def _constraint_free(model):
+    """``(free, stops)`` for :func:`testbed.loop.step_model`: a copy of ``model`` with
+    MuJoCo's constraints switched off, and a row (qpos address, lower, upper, margin) per
+    limited joint.
+
+    The Hover's stops are joint limits, and MuJoCo makes their constraint rows only while a
+    joint is within its margin of a stop; away from the stops a step makes no row at all, and
+    the constraint stage (counting, instantiating, islands) is a tenth of the step for nothing.
+    So the loop steps ``free`` there: with no row the result is the same number for number
+    (tests/test_testbed_plant.py). When anything else could make a row (dry friction,
+    contacts, equalities, tendons, flexes, ball joints) ``free`` is ``model`` itself.
+    """
+    import mujoco
+    off = mujoco.mjtDisableBit
+    flags = model.opt.disableflags
+    rows_besides_stops = (
+        flags & off.mjDSBL_CONSTRAINT or (model.ngeom and not flags & off.mjDSBL_CONTACT)
+        or model.neq or model.ntendon or model.nflex or np.any(model.dof_frictionloss))
+    limited = [] if flags & off.mjDSBL_LIMIT else np.flatnonzero(model.jnt_limited)
+    sliding = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    if rows_besides_stops or any(int(model.jnt_type[j]) not in sliding for j in limited):
+        return model, np.zeros((0, 4))
+    stops = np.array([[model.jnt_qposadr[j], *model.jnt_range[j], model.jnt_margin[j]]
+                      for j in limited], dtype=float).reshape(-1, 4)
+    free = copy.copy(model)
+    free.opt.disableflags |= int(off.mjDSBL_CONSTRAINT)
+    return free, stops
+
 
 @functools.cache
-def _mj_step_address():
-    """Address of ``mj_step`` in the MuJoCo library the bindings loaded."""
+def _libmujoco():
+    """The MuJoCo library the bindings loaded (``dlopen`` of a loaded file returns it)."""
     import mujoco
     names = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
     folder = os.path.dirname(mujoco.__file__)
     paths = [p for name in names for p in glob.glob(os.path.join(folder, name))]
     if not paths:
         raise TestbedError(f"testbed: the MuJoCo library was not found in {folder}")
-    return ctypes.cast(ctypes.CDLL(paths[0]).mj_step, ctypes.c_void_p).value
+    return ctypes.CDLL(paths[0])
+
+
+def _mj_step_address():
+    """Address of ``mj_step`` in the MuJoCo library the bindings loaded."""
+    return ctypes.cast(_libmujoco().mj_step, ctypes.c_void_p).value
+
+
+_timers_lock = threading.Lock()
+_timers = {"users": 0, "saved": None}
+
+
+@contextlib.contextmanager
+def _stage_timers_off():
+    """Run the compiled loop without MuJoCo's stage timers.
+
+    The Python bindings install a time callback (``mjcb_time``) so that ``MjData.timer``
+    profiles each stage of ``mj_step``; it reads the clock about a dozen times per step, about
+    a fifth of a step of this small model (docs/testbed.md). The timers feed only
+    ``MjData.timer``, never the physics, so a run is the same number for number without them.
+    The callback is process-wide: it is cleared while any compiled run is in progress (a
+    batch's threads share one count) and put back when the last one ends.
+    """
+    slot = ctypes.c_void_p.in_dll(_libmujoco(), "mjcb_time")
+    with _timers_lock:
+        if not _timers["users"]:
+            _timers["saved"] = slot.value
+            slot.value = None
+        _timers["users"] += 1
+    try:
+        yield
+    finally:
+        with _timers_lock:
+            _timers["users"] -= 1
+            if not _timers["users"]:
+                slot.value = _timers["saved"]

@@ -149,7 +149,8 @@ def test_batch_members_equal_single_runs_and_the_per_sample_path():
     from etpc.testbed.experiments import make_plant, simulate_testbed
     base = [("run.duration", "3"), ("network.sc.loss", "{kind='bernoulli', p=0.2}"),
             ("network.sc.max_consecutive_losses", "2"),
-            ("testbed.pitch_steps", "[[0.5, 4.0]]"), ("testbed.yaw_steps", "[[1.0, -6.0]]")]
+            ("testbed.pitch_steps", "[[0.5, 4.0]]"), ("testbed.yaw_steps", "[[1.0, -6.0]]"),
+            ("disturbance.unknown_amplitude", "0.2")]     # seeded, like the links
     scns = [load_scenario("experiment1", base + [("run.seed", str(s))]) for s in (0, 1, 2)]
     scns.append(load_scenario("experiment1", base + [("trigger.sigma_u", "0.1")]))  # own batch
     scns.append(load_scenario("experiment1", base + [("testbed.damping", "0.01")]))
@@ -194,3 +195,61 @@ def test_encoders_are_mjcf_sensors_a_rollout_returns():
                                            ("testbed.yaw_mode", "locked")])
     model = compile_model(locked["testbed"], locked["plant"]["Ts"])
     assert [model.sensor(i).name for i in range(model.nsensor)] == ["roll_encoder"]
+
+
+def test_stage_timers_are_back_after_a_compiled_run():
+    """The compiled loop runs without MuJoCo's stage timers (they only profile); afterwards the
+    bindings' timer works again for everyone else in the process."""
+    import mujoco
+
+    from etpc.testbed.batch import simulate_testbed_batch
+    scns = [load_scenario("experiment1", [("run.duration", "0.5"), ("run.seed", str(s))])
+            for s in (0, 1)]
+    simulate_testbed_batch(scns, "proposed", threads=2)
+    plant = HoverPlant(_tb(), 0.01)
+    step = int(mujoco.mjtTimer.mjTIMER_STEP)
+    mujoco.mj_step(plant.model, plant.data)
+    assert plant.data.timer[step].duration > 0
+
+
+@pytest.mark.parametrize("friction", ["0", "0.002"])
+def test_physics_model_runs_exactly_like_the_whole_mjcf(tmp_path, friction):
+    """The model the loop steps leaves out what only drawing uses, and away from the stops it
+    steps with constraints off; a run equals one on the whole MJCF, and one through the
+    per-sample path (always the whole constraint stage), bit for bit, with the pitch driven
+    into its stop (and dry friction acting); also on a variant whose pitch link takes its mass
+    from a non-colliding geom (MuJoCo keeps that inertia)."""
+    from etpc.runner import simulate_scenario
+    from etpc.testbed.model import MODELS_DIR
+    xml = (MODELS_DIR / "hover3dof.xml").read_text()
+    token = '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>'
+    assert token in xml
+    variant = tmp_path / "hover-geom-mass.xml"
+    variant.write_text(xml.replace(token, '<geom class="visual" type="sphere" size="0.01" '
+                                          'mass="0.01"/>'))
+    hard = [("run.duration", "4"), ("testbed.friction", friction),
+            ("testbed.pitch_steps", "[[0.5, 45.0]]")]           # beyond the ±37.5° stop
+    for extra in ([], [("testbed.model", f'"{variant}"')]):
+        scn = load_scenario("experiment1", hard + extra)
+        tb, Ts = scn["testbed"], scn["plant"]["Ts"]
+        lean = HoverPlant(tb, Ts)
+        whole = HoverPlant(tb, Ts, model=compile_model(tb, Ts))
+        stepwise = HoverPlant(tb, Ts)
+        assert lean.model.ngeom < whole.model.ngeom and lean.model.ncam == 0
+        assert (lean._free is lean.model) == (friction != "0")
+        runs = [simulate_scenario(scn, "proposed", plant_sim=p) for p in (lean, whole)]
+        runs.append(simulate_scenario(scn, "proposed", [_Watcher()], plant_sim=stepwise))
+        _same_run(runs[0], runs[1])
+        _same_run(runs[0], runs[2])
+        assert lean.data.qpos[1] > math.radians(37.5)          # the pitch stop acted
+        assert lean.data.nefc > 0
+        assert np.array_equal(lean.data.qpos, whole.data.qpos)
+
+
+def test_scene_data_poses_the_drawn_model_as_the_plant():
+    plant = HoverPlant(_tb(), 0.01, x0=[0.2, 0.0])
+    data = plant.scene_data()
+    assert plant.scene_model.ngeom == 22 and plant.scene_model.body("setpoint").mocapid[0] == 0
+    assert np.array_equal(data.qpos, plant.data.qpos)
+    frame = plant.scene_model.body("frame").id
+    assert np.isclose(data.xquat[frame][0], math.cos(0.1))       # the frame drawn rolled
