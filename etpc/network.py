@@ -366,9 +366,7 @@ class Link:
         """Nothing sent yet; the first block drawn from ``seed``."""
         self._seed = seed
         self._rng = np.random.default_rng(seed)
-        self.delays = np.zeros(0, dtype=np.int64)
-        self.loss_draws = np.zeros(0, dtype=bool)
-        self._extend(self.block)
+        self.delays, self.loss_draws = self._draw(self._rng, 0)
         self._packets: list[Packet] = []
         self._send_steps: list[int] = []
         self._pending = None  # fills in the packets of a compiled run on first read

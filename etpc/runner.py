@@ -147,7 +147,10 @@ def unknown_disturbance(scn, plant, k0=0, k1=None):
     stream = np.random.PCG64(_seeds(scn)[2])
     stream.advance(first * plant.q)
     draws = np.random.Generator(stream).uniform(-1, 1, size=(end - first, plant.q))
-    return (draws * dist["unknown_amplitude"])[np.arange(k0, k1) // hold - first]
+    # held value j covers samples [j·hold, (j+1)·hold) of the run; count those in [k0, k1)
+    held = (first + np.arange(end - first)) * hold
+    counts = np.minimum(held + hold, k1) - np.maximum(held, k0)
+    return np.repeat(draws * dist["unknown_amplitude"], counts, axis=0)
 
 
 @dataclass
