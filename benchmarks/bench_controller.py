@@ -6,13 +6,10 @@ Measured: the compiled loop (:func:`etpc.runner.simulate_scenario`, summary only
 600 s Example 2 run (``proposed``), in process, and ``etpc simulate`` as a whole process
 (start-up, imports and the cached compiled code included). Targets: >= 1 M samples/s and
 >= 100x the naive transcription. The naive loop runs ``naive_duration`` s (its rate does not
-depend on the duration).
-
-Start-up: ``etpc simulate example2 --json`` (60 s) as a whole process, first with an empty cache
-(a fresh install: the loop is compiled, ahead of time, see etpc/_aot.py), then warm (best of
-``repeats``); targets <= 10 s and <= 0.5 s. The child processes keep their bytecode in
-``out/bench/pycache`` (an installed package has its .pyc files; ``PYTHONDONTWRITEBYTECODE``
-would make every start compile etpc's sources). Run: ``python benchmarks/bench_controller.py``.
+depend on the duration). The first run after an install (compile latency) is bench_startup's.
+The child processes keep their bytecode in ``out/bench/pycache`` (an installed package has its
+.pyc files; ``PYTHONDONTWRITEBYTECODE`` would make every start compile etpc's sources).
+Run: ``python benchmarks/bench_controller.py``.
 """
 
 from __future__ import annotations
@@ -20,7 +17,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -62,27 +58,13 @@ def _timed(func):
 
 
 #: Targets of the figures that have one (issue 10), printed next to them.
-TARGETS = {"loop_samples_per_s": ">= 1e6", "process_speedup_over_naive": ">= 100",
-           "startup_first_s": "<= 10", "startup_later_s": "<= 0.5"}
+TARGETS = {"loop_samples_per_s": ">= 1e6", "process_speedup_over_naive": ">= 100"}
 PYCACHE = Path(__file__).resolve().parents[1] / "out" / "bench" / "pycache"
 
 
-def _child_env(**extra):
+def _child_env():
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    return {**env, "PYTHONPYCACHEPREFIX": str(PYCACHE), **extra}
-
-
-def startup(repeats=3):
-    """Wall time of ``etpc simulate example2 --json`` with an empty cache, then warm (s)."""
-    cmd = [sys.executable, "-m", "etpc", "simulate", "example2", "--json"]
-    subprocess.run(cmd, check=True, capture_output=True, env=_child_env())  # writes the .pyc
-    with tempfile.TemporaryDirectory() as empty:
-        env = _child_env(XDG_CACHE_HOME=empty)
-        env.pop("NUMBA_CACHE_DIR", None)
-        first = _timed(lambda: subprocess.run(cmd, check=True, capture_output=True, env=env))
-        later = min(_timed(lambda: subprocess.run(cmd, check=True, capture_output=True,
-                                                  env=env)) for _ in range(repeats))
-    return {"startup_first_s": first, "startup_later_s": later}
+    return {**env, "PYTHONPYCACHEPREFIX": str(PYCACHE)}
 
 
 def measure(duration=600.0, naive_duration=20.0, repeats=3):
@@ -105,7 +87,7 @@ def measure(duration=600.0, naive_duration=20.0, repeats=3):
             "naive_samples_per_s": steps / t_naive,
             "loop_speedup_over_naive": t_naive / t_loop,
             "process_speedup_over_naive": t_naive / t_process,
-            "etpc_simulate_600s_process_s": t_process, **startup(repeats)}
+            "etpc_simulate_600s_process_s": t_process}
 
 
 if __name__ == "__main__":

@@ -170,3 +170,18 @@ def test_warm_testbed_run_does_not_import_numba(tmp_path):
     outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            check=True, env=env, cwd=tmp_path).stdout for _ in range(2)]
     assert outs[1].strip() == "[]"  # the first run may have built the module, the second not
+
+
+def test_compiled_callers_see_the_rules_without_python_wrappers():
+    """numba types a rule named in compiled code as its wrapper-less dispatcher
+    (etpc._jit.Rule); Python's calls go to the twin with the wrapper."""
+    import numba
+
+    from etpc import kernel as kn
+    for rule in (kn.fires, kn.controller_sample, kn.record_applied, kn.run_linear):
+        assert numba.typeof(rule).dispatcher is rule.compiled
+        assert rule.compiled.targetoptions["no_cpython_wrapper"]
+        assert not rule._python.targetoptions.get("no_cpython_wrapper")
+        assert rule.compiled.py_func.__code__ is rule._python.py_func.__code__
+    y, held, omega = np.array([1.0, 2.0]), np.array([1.0, 1.5]), np.eye(2)
+    assert kn.fires(y, held, omega, 0.01, False) == kn.fires.py_func(y, held, omega, 0.01, False)
