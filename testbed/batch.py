@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from etpc.runner import RunParts, build_run, links_from, unknown_disturbance
+from etpc.runner import RunParts, build_run, relinked, unknown_disturbance
 from etpc.simulate import prepare_run, result_of
 
 __all__ = ["simulate_testbed_batch"]
@@ -113,7 +113,7 @@ def _members(scenarios, kind):
         seedless = _key({**scn, "run": {**scn["run"], "seed": None}})
         if seedless in built:
             parts, group, hover = built[seedless]
-            sc_link, ca_link = links_from(scn, ideal=(kind == "delayfree"))
+            sc_link, ca_link = relinked((parts.sc_link, parts.ca_link), scn)
             omega_u = unknown_disturbance(scn, parts.plant)
         else:
             parts = build_run(scn, kind)
