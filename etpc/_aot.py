@@ -43,8 +43,10 @@ from ._jit import cache_dir
 
 __all__ = ["Entry", "enabled", "aot_dir", "type_key"]
 
-#: Sources every entry's compiled code depends on besides its own module.
-KERNEL_SOURCES = ("etpc.kernel", "etpc.kernel_types", "etpc._jit", "etpc._aot_build")
+#: How every entry is compiled: hashed into every key besides the entry's own sources.
+BUILD_SOURCES = ("etpc._jit", "etpc._aot_build")
+#: The loop's rules and their named tuples, for the entries that call them.
+KERNEL_SOURCES = ("etpc.kernel", "etpc.kernel_types")
 
 
 def enabled() -> bool:
@@ -138,8 +140,9 @@ class Entry:
     module, name : str
         Where the numba dispatcher lives (imported only for the JIT path or a build).
     sources : tuple of str
-        Modules whose source files the compiled code depends on (hashed into the key);
-        ``module`` and :data:`KERNEL_SOURCES` always are.
+        Modules whose source files the compiled code depends on (hashed into the key, with
+        ``module`` and :data:`BUILD_SOURCES`); the loop's entries name
+        :data:`KERNEL_SOURCES`.
 
     Notes
     -----
@@ -148,7 +151,7 @@ class Entry:
 
     def __init__(self, module: str, name: str, sources: tuple[str, ...] = ()) -> None:
         self.module, self.name = module, name
-        self.sources = tuple(dict.fromkeys((module, *KERNEL_SOURCES, *sources)))
+        self.sources = tuple(dict.fromkeys((module, *sources, *BUILD_SOURCES)))
         self._source_digest: str | None = None
         self._by_key: dict = {}
         self._last: tuple | None = None  # (arguments, function) of the last call
@@ -295,4 +298,4 @@ class _Lock:
 
 
 #: :func:`etpc.kernel.run_linear`, the linear loop of ``etpc simulate`` and the batched sweeps.
-run_linear = Entry("etpc.kernel", "run_linear")
+run_linear = Entry("etpc.kernel", "run_linear", sources=KERNEL_SOURCES)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .runner import build_run, relinked, unknown_disturbance
+from .runner import build_run, reseeded
 from .simulate import LinkStats, run_batch
 
 __all__ = ["LinkStats", "with_seed", "simulate_batch", "simulate_seeds"]
@@ -53,15 +53,12 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
     parts = build_run(with_seed(scn, seeds[0]), kind)
-    first = (parts.sc_link, parts.ca_link)
-    links = [first] + [relinked(first, with_seed(scn, s)) for s in seeds[1:]]
-    omega_u = np.array([parts.signals.omega_u]
-                       + [unknown_disturbance(with_seed(scn, s), parts.plant)
-                          for s in seeds[1:]])
-    w = parts.signals.omega[None] + omega_u
+    own = [(parts.sc_link, parts.ca_link, parts.signals.omega_u)]
+    own += [reseeded(parts, with_seed(scn, s)) for s in seeds[1:]]
+    w = parts.signals.omega[None] + np.array([omega_u for _, _, omega_u in own])
     x0 = np.tile(parts.x0, (len(seeds), 1))
-    return run_batch(parts.controller, parts.sensor_trigger, [lk[0] for lk in links],
-                     [lk[1] for lk in links], x0, parts.signals.r, w, parts.divergence_bound,
+    return run_batch(parts.controller, parts.sensor_trigger, [sc for sc, _, _ in own],
+                     [ca for _, ca, _ in own], x0, parts.signals.r, w, parts.divergence_bound,
                      kind, full_log)
 
 

@@ -38,6 +38,7 @@ __all__ = [
     "LOSS_MODELS",
     "model_from_table",
     "declared_bounds",
+    "held",
     "Packet",
     "Link",
     "ReceiverBuffer",
@@ -52,6 +53,22 @@ BLOCK = 1 << 16
 def _cycle(values, start, count):
     """Entries start..start+count−1 of ``values`` repeated without end."""
     return values[(start + np.arange(count)) % len(values)]
+
+
+def held(draws, hold, k0, k1, first=0):
+    """Samples k0..k1−1 of ``draws`` each held ``hold`` samples, ``draws[j]`` (rows of an
+    array) covering samples [(first + j)·hold, (first + j + 1)·hold); the draws must cover
+    the window. Memory is that of the window, however long the hold.
+
+    Examples
+    --------
+    >>> held(np.array([1, 2, 3]), 2, 1, 5).tolist()
+    [1, 2, 2, 3]
+    >>> held(np.array([7]), 10**9, 0, 3).tolist()
+    [7, 7, 7]
+    """
+    start = (first + np.arange(len(draws))) * hold
+    return np.repeat(draws, np.minimum(start + hold, k1) - np.maximum(start, k0), axis=0)
 
 
 @dataclass(frozen=True)
@@ -99,8 +116,7 @@ class UniformDelay:
     def sample(self, rng, horizon, start=0):
         draws = rng.integers(self.low, self.high + 1, size=-(-horizon // self.hold),
                              dtype=np.int64)
-        # each draw held ``hold`` sends; a hold past the run repeats its one draw ``horizon`` times
-        return np.repeat(draws, min(self.hold, horizon))[:horizon]
+        return held(draws, self.hold, 0, horizon)
 
 
 @dataclass(frozen=True)

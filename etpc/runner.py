@@ -19,7 +19,7 @@ from .event_trigger import EventTrigger
 from .model import Gains, ModelError, Plant
 from .simulate import LinearPlant, Signals, closed_loop
 
-__all__ = ["plant_from", "gains_from", "links_from", "relinked", "signals_from",
+__all__ = ["plant_from", "gains_from", "links_from", "reseeded", "signals_from",
            "unknown_disturbance", "RunParts", "build_run", "simulate_scenario", "simulate_all",
            "steps_of"]
 
@@ -84,20 +84,27 @@ def links_from(scn, ideal=False):
     return tuple(out)
 
 
-def relinked(links, scn):
-    """:func:`links_from` of ``scn``, given the ``links`` it built for the same scenario with
-    another ``run.seed`` (same kind): those links, drawn from ``scn``'s seed.
+def reseeded(parts, scn):
+    """The seed-dependent parts of ``build_run(scn, kind)``, (SC link, CA link, ω_u), given
+    the ``parts`` it built for the same scenario and kind with another ``run.seed``: the
+    controller, triggers and signals other than ω_u do not depend on the seed, so a batch
+    builds them once.
 
     Examples
     --------
     >>> from etpc.scenario import load_scenario
-    >>> scn = load_scenario("example2", [("run.duration", "5")])
+    >>> scn = load_scenario("example2", [("run.duration", "5"),
+    ...                                  ("disturbance.unknown_amplitude", "0.1")])
     >>> seven = {**scn, "run": {**scn["run"], "seed": 7}}
-    >>> again, fresh = relinked(links_from(scn), seven), links_from(seven)
-    >>> all((a.delays == f.delays).all() for a, f in zip(again, fresh))
+    >>> sc, ca, omega_u = reseeded(build_run(scn, "proposed"), seven)
+    >>> fresh = build_run(seven, "proposed")
+    >>> bool((sc.delays == fresh.sc_link.delays).all() and (ca.delays == fresh.ca_link.delays).all()
+    ...      and (omega_u == fresh.signals.omega_u).all())
     True
     """
-    return tuple(lk.reseeded(seed) for lk, seed in zip(links, _seeds(scn)[:2]))
+    sc_seed, ca_seed, _ = _seeds(scn)
+    return (parts.sc_link.reseeded(sc_seed), parts.ca_link.reseeded(ca_seed),
+            unknown_disturbance(scn, parts.plant))
 
 
 def _piecewise(steps_spec, t, dim, name):
@@ -147,10 +154,7 @@ def unknown_disturbance(scn, plant, k0=0, k1=None):
     stream = np.random.PCG64(_seeds(scn)[2])
     stream.advance(first * plant.q)
     draws = np.random.Generator(stream).uniform(-1, 1, size=(end - first, plant.q))
-    # held value j covers samples [j·hold, (j+1)·hold) of the run; count those in [k0, k1)
-    held = (first + np.arange(end - first)) * hold
-    counts = np.minimum(held + hold, k1) - np.maximum(held, k0)
-    return np.repeat(draws * dist["unknown_amplitude"], counts, axis=0)
+    return nw.held(draws * dist["unknown_amplitude"], hold, k0, k1, first)
 
 
 @dataclass

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from etpc.runner import RunParts, build_run, relinked, unknown_disturbance
+from etpc.runner import RunParts, build_run, reseeded
 from etpc.simulate import prepare_run, result_of
 
 __all__ = ["simulate_testbed_batch"]
@@ -113,8 +113,7 @@ def _members(scenarios, kind):
         seedless = _key({**scn, "run": {**scn["run"], "seed": None}})
         if seedless in built:
             parts, group, hover = built[seedless]
-            sc_link, ca_link = relinked((parts.sc_link, parts.ca_link), scn)
-            omega_u = unknown_disturbance(scn, parts.plant)
+            sc_link, ca_link, omega_u = reseeded(parts, scn)
         else:
             parts = build_run(scn, kind)
             group, hover = _group_key(parts), _key([scn["testbed"], scn["plant"]["Ts"]])

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from etpc._aot import Entry
+from etpc._aot import KERNEL_SOURCES, Entry
 
 from . import hover_rules as hr
 from .model import TestbedError, compile_model, steps_per_sample
@@ -39,7 +39,8 @@ if TYPE_CHECKING:
 
 #: :func:`testbed.loop.run_hover`, served ahead-of-time compiled (:mod:`etpc._aot`); the
 #: compiled :mod:`testbed.loop` (and numba) is imported only for the JIT paths.
-_RUN_HOVER = Entry("etpc.testbed.loop", "run_hover", sources=("etpc.testbed.hover_rules",))
+_RUN_HOVER = Entry("etpc.testbed.loop", "run_hover",
+                   sources=(*KERNEL_SOURCES, "etpc.testbed.hover_rules"))
 
 __all__ = ["motor_voltage", "encoder_count", "quantize", "Mixer", "axis_gains", "HoverPlant",
            "MOTORS", "JOINTS"]

@@ -33,7 +33,7 @@ def _assert_identical(a, b):
 
 
 def _fresh():
-    return _aot.Entry("etpc.kernel", "run_linear")
+    return _aot.Entry("etpc.kernel", "run_linear", sources=_aot.run_linear.sources)
 
 
 def test_aot_equals_jit_bit_for_bit(monkeypatch):
@@ -125,7 +125,7 @@ def test_testbed_aot_equals_jit_bit_for_bit(monkeypatch):
     runs = []
     for aot in ("1", "0"):
         monkeypatch.setenv("ETPC_AOT", aot)
-        entry = _aot.Entry("etpc.testbed.loop", "run_hover")
+        entry = _aot.Entry("etpc.testbed.loop", "run_hover", sources=plant._RUN_HOVER.sources)
         monkeypatch.setattr(plant, "_RUN_HOVER", entry)
         runs.append(simulate_testbed(scn, "proposed"))
         assert all(fn is not entry.jit() for fn in entry._by_key.values())
