@@ -80,6 +80,20 @@ def _junk(rng, count, node_kinds):
     return out
 
 
+def _met_own_draws(own, trace, log):
+    """True when each packet the run sent met the delay and loss that ``own`` draws for it.
+    Nothing late is not enough: under a flood the receiving kernel may drop a datagram, which
+    the trace then records as lost."""
+    steps = len(log["k"])
+    for mine, met, sent in zip(links_from(own), links_from(trace),
+                               (log["sc_sent"], log["ca_sent"])):
+        (d0, l0), (d1, l1) = mine.draws(steps), met.draws(steps)
+        sent = np.asarray(sent, bool)
+        if (l0[sent] != l1[sent]).any() or (d0[sent & ~l0] != d1[sent & ~l0]).any():
+            return False
+    return True
+
+
 def test_run_under_a_flood_completes_and_replays_exactly(tmp_path):
     """10 000 malformed datagrams at each node: each counted, run complete, replay exact."""
     kinds = {"plant": (pk.CONTROL, pk.HEARTBEAT, pk.HELLO),
@@ -119,9 +133,10 @@ def test_run_under_a_flood_completes_and_replays_exactly(tmp_path):
     assert block["watchdog_samples"] == 0
     assert block["replay_max_abs_diff"] == 0.0 and block["replay_exact"]
     assert run.trace_path.is_file()
-    if block["links"]["sc"]["late"] == block["links"]["ca"]["late"] == 0:
-        # nothing late: the trace is the scenario's own draws, so the run is `etpc testbed`
-        offline = simulate_testbed(realtime_scenario(scn, "proposed"), "proposed")
+    own = realtime_scenario(scn, "proposed")
+    if _met_own_draws(own, load_scenario(run.trace_path), run.result.log):
+        # every packet met the scenario's own delay and loss: the run is `etpc testbed`
+        offline = simulate_testbed(own, "proposed")
         assert np.array_equal(offline.log["y_s"], run.result.log["y_s"])
         summary = {k: v for k, v in run.result.summary.items() if k != "realtime"}
         assert summary == offline.summary
