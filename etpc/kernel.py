@@ -212,15 +212,16 @@ def _acknowledged_delay(c, cs, b, T, ack):
 @inner
 def _rows_dot(A, rows, col0, v, off, n, acc):
     """acc[q] + Σ_{c<n} A[rows[q], col0 + c] · v[off + col0 + c] for the four rows q, each
-    summed in column order: four independent sums, which the CPU overlaps."""
-    r0, r1, r2, r3 = rows
+    summed in column order: four independent sums, which the CPU overlaps. (The rows and v
+    are sliced first, so that the loop indexes them from 0 with no negative-index checks.)"""
+    r0, r1, r2, r3 = A[rows[0], col0:], A[rows[1], col0:], A[rows[2], col0:], A[rows[3], col0:]
+    t = v[off + col0:]
     a0, a1, a2, a3 = acc
-    for col in range(col0, col0 + n):
-        t = v[off + col]
-        a0 += A[r0, col] * t
-        a1 += A[r1, col] * t
-        a2 += A[r2, col] * t
-        a3 += A[r3, col] * t
+    for col in range(n):
+        a0 += r0[col] * t[col]
+        a1 += r1[col] * t[col]
+        a2 += r2[col] * t[col]
+        a3 += r3[col] * t[col]
     return a0, a1, a2, a3
 
 
