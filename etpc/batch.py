@@ -11,15 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .runner import build_run, reseeded
+from .runner import build_run, reseeded_batch, with_seed
 from .simulate import LinkStats, run_batch
 
 __all__ = ["LinkStats", "with_seed", "simulate_batch", "simulate_seeds"]
-
-
-def with_seed(scn, seed):
-    """The validated scenario ``scn`` with ``run.seed = seed`` (a shallow copy)."""
-    return {**scn, "run": {**scn["run"], "seed": int(seed)}}
 
 
 def simulate_batch(scn, kind, seeds, full_log=False):
@@ -53,13 +48,10 @@ def simulate_batch(scn, kind, seeds, full_log=False):
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
     parts = build_run(with_seed(scn, seeds[0]), kind)
-    own = [(parts.sc_link, parts.ca_link, parts.signals.omega_u)]
-    own += [reseeded(parts, with_seed(scn, s)) for s in seeds[1:]]
-    w = parts.signals.omega[None] + np.array([omega_u for _, _, omega_u in own])
+    sc, ca, w = reseeded_batch(parts, scn, seeds)
     x0 = np.tile(parts.x0, (len(seeds), 1))
-    return run_batch(parts.controller, parts.sensor_trigger, [sc for sc, _, _ in own],
-                     [ca for _, ca, _ in own], x0, parts.signals.r, w, parts.divergence_bound,
-                     kind, full_log)
+    return run_batch(parts.controller, parts.sensor_trigger, sc, ca, x0, parts.signals.r, w,
+                     parts.divergence_bound, kind, full_log)
 
 
 def simulate_seeds(scn, kind, seeds, full_log=False):

@@ -406,7 +406,8 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
     """Samples k0..k1−1 of every instance on the linear plant (1): output, events 2-5, then
     x_{k+1} = A x_k + B ū_k + F w_k (event 6) and the divergence check (stop codes 1: not
     finite, 2: |x| > ``bound``). ``scratch``: 3 rows of at least max(p, p_s, n) numbers.
-    ``w`` and ``ref`` hold sample k at row ``k mod`` their length, like the links' draws."""
+    ``w`` and ``ref`` hold sample k at row ``k mod`` their length, like the links' draws; ``w``
+    has one row per instance, or one for all (a disturbance that does not depend on the seed)."""
     n = x.shape[1]
     span = ref.shape[0]
     y = scratch[0, :C.shape[0]]
@@ -416,6 +417,7 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
         if acc.stop[b]:
             continue
         xb = x[b]
+        wb = w[min(b, w.shape[0] - 1)]
         for k in range(k0, k1):
             row = k % span
             _product(C, xb, y)
@@ -432,7 +434,7 @@ def run_linear(c, cs, sen, ss, sc, ca, lg, acc, A, B, F, C, Cs, x, w, ref, bound
                 for j in range(u_applied.shape[0]):
                     v += B[i, j] * u_applied[j]
                 for j in range(w.shape[2]):
-                    v += F[i, j] * w[b, row, j]
+                    v += F[i, j] * wb[row, j]
                 nxt[i] = v
             _copy(xb, nxt)
             square = 0.0

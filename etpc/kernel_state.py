@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernel_types as kt
+from . import network as nw
 
 __all__ = ["ctrl_consts", "ctrl_state", "sensor_consts", "sensor_state", "link_state",
            "draw_streams", "next_draws", "log_arrays", "accumulators", "log_dict",
@@ -54,17 +55,22 @@ def sensor_state(batch, p):
 
 
 def link_state(links, steps, dim, keep=False, span=None):
-    """:class:`~etpc.kernel.LinkState` of B :class:`~etpc.network.Link` s (same bounds, cap
-    and block) for a run of ``steps`` samples carrying payloads of ``dim`` numbers.
+    """:class:`~etpc.kernel.LinkState` of B links (same bounds, cap and block): a sequence of
+    :class:`~etpc.network.Link` s or a :class:`~etpc.network.Reseeded` batch, for a run of
+    ``steps`` samples carrying payloads of ``dim`` numbers.
 
     The draws of the first ``span`` send instants (default ``steps``) are in place; a run
     longer than ``span`` moves on with :func:`next_draws`."""
     batch = len(links)
-    first = links[0]
     span = steps if span is None else span
-    delays = np.stack([lk.draws(span)[0] for lk in links]).astype(np.int64, copy=False)
-    loss = np.stack([lk.draws(span)[1] for lk in links]).astype(bool, copy=False)
-    ring = max(lk.max_delay for lk in links) + 1
+    if isinstance(links, nw.Reseeded):
+        first, ring = links.link, links.link.max_delay + 1
+        delays, loss = links.draws(span)
+    else:
+        first, ring = links[0], max(lk.max_delay for lk in links) + 1
+        delays = np.stack([lk.draws(span)[0] for lk in links]).astype(nw.DELAY_DTYPE,
+                                                                         copy=False)
+        loss = np.stack([lk.draws(span)[1] for lk in links]).astype(bool, copy=False)
     h1, h2 = (int(h) for h in first.bounds)
     n_keep = steps if keep else 0
     return kt.LinkState(delays, loss, int(first.max_consecutive_losses), h1, h2,

@@ -27,6 +27,8 @@ from . import checks
 from ._jit import kernel as kn
 
 __all__ = [
+    "DELAY_DTYPE",
+    "MAX_DELAY",
     "ConstantDelay",
     "UniformDelay",
     "TraceDelay",
@@ -41,9 +43,16 @@ __all__ = [
     "held",
     "Packet",
     "Link",
+    "Reseeded",
     "ReceiverBuffer",
 ]
 
+
+#: The type of drawn delays (whole samples): a batch of 1000 one-minute runs holds its two
+#: links' delays in 48 MB rather than 96 MB.
+DELAY_DTYPE = np.int32
+#: The longest delay a model may declare (samples).
+MAX_DELAY = int(np.iinfo(DELAY_DTYPE).max)
 
 #: Send instants drawn at a time (at most): a link's realisation is drawn block after block, so
 #: a run that keeps only its summary holds one block of draws whatever its duration.
@@ -58,7 +67,8 @@ def _cycle(values, start, count):
 def held(draws, hold, k0, k1, first=0):
     """Samples k0..k1−1 of ``draws`` each held ``hold`` samples, ``draws[j]`` (rows of an
     array) covering samples [(first + j)·hold, (first + j + 1)·hold); the draws must cover
-    the window. Memory is that of the window, however long the hold.
+    the window. Memory is that of the window, however long the hold; with ``hold = 1`` the
+    result is a view of ``draws``.
 
     Examples
     --------
@@ -67,6 +77,8 @@ def held(draws, hold, k0, k1, first=0):
     >>> held(np.array([7]), 10**9, 0, 3).tolist()
     [7, 7, 7]
     """
+    if hold == 1:  # the window's own rows (a view)
+        return draws[k0 - first:k1 - first]
     start = (first + np.arange(len(draws))) * hold
     return np.repeat(draws, np.minimum(start + hold, k1) - np.maximum(start, k0), axis=0)
 
@@ -78,14 +90,14 @@ class ConstantDelay:
     value: int
 
     def __post_init__(self):
-        checks.whole(self.value, "delay")
+        checks.whole(self.value, "delay", 0, MAX_DELAY)
 
     @property
     def bounds(self):
         return self.value, self.value
 
     def sample(self, rng, horizon, start=0):
-        return np.full(horizon, self.value, dtype=np.int64)
+        return np.full(horizon, self.value, dtype=DELAY_DTYPE)
 
 
 @dataclass(frozen=True)
@@ -103,8 +115,8 @@ class UniformDelay:
     hold: int = 1
 
     def __post_init__(self):
-        checks.whole(self.low, "delay.low")
-        checks.whole(self.high, "delay.high")
+        checks.whole(self.low, "delay.low", 0, MAX_DELAY)
+        checks.whole(self.high, "delay.high", 0, MAX_DELAY)
         checks.whole(self.hold, "delay.hold", 1)
         if self.high < self.low:
             raise ValueError(f"delay: need low <= high, got low={self.low}, high={self.high}")
@@ -115,8 +127,8 @@ class UniformDelay:
 
     def sample(self, rng, horizon, start=0):
         draws = rng.integers(self.low, self.high + 1, size=-(-horizon // self.hold),
-                             dtype=np.int64)
-        return held(draws, self.hold, 0, horizon)
+                             dtype=np.int64)  # int64: the stream of earlier versions
+        return held(draws.astype(DELAY_DTYPE), self.hold, 0, horizon)
 
 
 @dataclass(frozen=True)
@@ -129,14 +141,14 @@ class TraceDelay:
         if len(self.values) == 0:
             raise ValueError("delay.values: expected a non-empty list of whole numbers >= 0")
         for v in self.values:
-            checks.whole(v, "delay.values")
+            checks.whole(v, "delay.values", 0, MAX_DELAY)
 
     @property
     def bounds(self):
         return min(self.values), max(self.values)
 
     def sample(self, rng, horizon, start=0):
-        return _cycle(np.asarray(self.values, dtype=np.int64), start, horizon)
+        return _cycle(np.asarray(self.values, dtype=DELAY_DTYPE), start, horizon)
 
 
 @dataclass(frozen=True)
@@ -274,6 +286,43 @@ def declared_bounds(delay, max_consecutive_losses, bounds=None):
         lo, hi = delay.bounds
         return int(lo), int(N + hi)
     return checks.delay_bounds(bounds, "bounds")
+
+
+@dataclass(frozen=True)
+class Reseeded:
+    """The links of a batch: ``link`` reseeded with each of ``seeds``, as
+    ``[link.reseeded(s) for s in seeds]`` would give them, without building a link per seed
+    (the compiled loop reads only their draws, straight into its own rows).
+
+    Examples
+    --------
+    >>> link = Link(UniformDelay(1, 9, hold=3), BernoulliLoss(0.2), 2, horizon=40)
+    >>> delays, loss = Reseeded(link, (4, 5)).draws(40)
+    >>> [bool((delays[b] == link.reseeded(s).delays).all() and
+    ...       (loss[b] == link.reseeded(s).loss_draws).all()) for b, s in enumerate((4, 5))]
+    [True, True]
+    """
+
+    link: Link
+    seeds: tuple
+
+    def __len__(self) -> int:
+        return len(self.seeds)
+
+    def draws(self, count):
+        """(delays, loss draws) of the first ``count`` send instants of each link, one row per
+        seed: row b is ``link.reseeded(seeds[b]).draws(count)``, drawn block after block from
+        the seed as :meth:`Link.draws` does."""
+        block = self.link.block
+        delays = np.empty((len(self.seeds), count), DELAY_DTYPE)
+        loss = np.empty((len(self.seeds), count), bool)
+        for b, seed in enumerate(self.seeds):
+            rng = np.random.default_rng(seed)
+            for start in range(0, count, block):
+                end = min(count, start + block)
+                d, lost = self.link._draw(rng, start)
+                delays[b, start:end], loss[b, start:end] = d[:end - start], lost[:end - start]
+        return delays, loss
 
 
 @dataclass

@@ -19,7 +19,8 @@ from .event_trigger import EventTrigger
 from .model import Gains, ModelError, Plant
 from .simulate import LinearPlant, Signals, closed_loop
 
-__all__ = ["plant_from", "gains_from", "links_from", "reseeded", "signals_from",
+__all__ = ["plant_from", "gains_from", "links_from", "reseeded", "reseeded_batch", "with_seed",
+           "signals_from",
            "unknown_disturbance", "RunParts", "build_run", "simulate_scenario", "simulate_all",
            "steps_of"]
 
@@ -107,6 +108,37 @@ def reseeded(parts, scn):
             unknown_disturbance(scn, parts.plant))
 
 
+def reseeded_batch(parts, scn, seeds):
+    """The seed-dependent parts of ``build_run`` for every seed of a batch, given the
+    ``parts`` built for the same scenario and kind (see :func:`reseeded`): the SC and CA links
+    as :class:`~etpc.network.Reseeded` batches and w = ω + ω_u as a (B, N, q) array, or
+    (1, N, q) when ω_u = 0 and every seed has the same w.
+
+    Examples
+    --------
+    >>> from etpc.scenario import load_scenario
+    >>> scn = load_scenario("example2", [("run.duration", "5")])
+    >>> sc, ca, w = reseeded_batch(build_run(scn, "proposed"), scn, [3, 4])
+    >>> fresh = build_run(with_seed(scn, 4), "proposed")
+    >>> bool((sc.draws(500)[0][1] == fresh.sc_link.delays).all()), w.shape
+    (True, (1, 500, 1))
+    """
+    scns = [with_seed(scn, s) for s in seeds]
+    children = [_seeds(one) for one in scns]
+    sc = nw.Reseeded(parts.sc_link, tuple(c[0] for c in children))
+    ca = nw.Reseeded(parts.ca_link, tuple(c[1] for c in children))
+    omega = parts.signals.omega
+    if scn["disturbance"]["unknown_amplitude"] == 0:
+        return sc, ca, (omega + parts.signals.omega_u)[None]
+    return sc, ca, omega[None] + np.array([unknown_disturbance(one, parts.plant)
+                                           for one in scns])
+
+
+def with_seed(scn, seed):
+    """The validated scenario ``scn`` with ``run.seed = seed`` (a shallow copy)."""
+    return {**scn, "run": {**scn["run"], "seed": int(seed)}}
+
+
 def _piecewise(steps_spec, t, dim, name):
     out = np.zeros((len(t), dim))
     for start, value in steps_spec:
@@ -145,10 +177,12 @@ def unknown_disturbance(scn, plant, k0=0, k1=None):
 
     The j-th held value is the j-th row of uniform draws from that seed's PCG64 stream, which
     a window reaches by ``advance`` (one 64-bit output per number): every window of a run
-    gives the rows of the whole, bit for bit.
+    gives the rows of the whole, bit for bit. With amplitude 0 nothing is drawn: ω_u = 0.
     """
     k1 = steps_of(scn) if k1 is None else k1
     dist = scn["disturbance"]
+    if dist["unknown_amplitude"] == 0:
+        return np.zeros((k1 - k0, plant.q))
     hold = dist["unknown_hold"]
     first, end = k0 // hold, -(-k1 // hold)
     stream = np.random.PCG64(_seeds(scn)[2])

@@ -30,7 +30,7 @@ import numpy as np
 from . import _aot
 from . import kernel_state as ks
 from ._jit import kernel as kn
-from .network import Packet
+from .network import Packet, Reseeded
 
 __all__ = ["LinearPlant", "Signals", "SimResult", "LinkStats", "closed_loop", "run_batch",
            "prepare_run", "result_of", "summary", "result_of_log", "LOG_COLUMNS"]
@@ -303,13 +303,13 @@ def run_batch(controller, sensor_trigger, sc_links, ca_links, x0, r, w, divergen
     controller : ETPController
         Shared by every instance (its constants; each instance gets a fresh state).
     sensor_trigger : EventTrigger
-    sc_links, ca_links : sequence of Link
+    sc_links, ca_links : sequence of Link, or Reseeded
         One pair per instance (same bounds and loss cap), drawn from each instance's seed.
     x0 : ndarray (B, n)
     r : ndarray (N, p_s)
         Set-point, common to all instances.
-    w : ndarray (B, N, q)
-        Disturbance ω_k + ω_{u,k} of each instance.
+    w : ndarray (B, N, q) or (1, N, q)
+        Disturbance ω_k + ω_{u,k} of each instance, or one for every instance.
     divergence_bound : float
     kind : str, optional
     keep_log : bool
@@ -328,9 +328,15 @@ def run_batch(controller, sensor_trigger, sc_links, ca_links, x0, r, w, divergen
     run = prepare_run(controller, sensor_trigger, sc_links, ca_links, steps, plant.n, keep_log)
     _aot.run_linear(*run.args(), plant.A, plant.B, plant.F, plant.C, plant.Cs, x, w, r,
                     float(divergence_bound), 0, steps, _scratch(plant))
-    return [result_of(kind or controller.kind, run, b, controller, r, w[b],
-                    _stop_reason(run, b, plant.Ts, divergence_bound), keep_log,
-                    sc_links[b].name, ca_links[b].name) for b in range(len(sc_links))]
+    names = [_name(links) for links in (sc_links, ca_links)]
+    return [result_of(kind or controller.kind, run, b, controller, r, w[min(b, len(w) - 1)],
+                    _stop_reason(run, b, plant.Ts, divergence_bound), keep_log, *names)
+            for b in range(len(sc_links))]
+
+
+def _name(links):
+    """The name of a batch's links ("sc" or "ca")."""
+    return links.link.name if isinstance(links, Reseeded) else links[0].name
 
 
 def _scratch(plant):

@@ -12,6 +12,7 @@ from etpc.network import (
     Link,
     NoLoss,
     ReceiverBuffer,
+    Reseeded,
     TraceDelay,
     TraceLoss,
     UniformDelay,
@@ -77,6 +78,8 @@ def test_bad_models_name_the_field():
         BernoulliLoss(1.5)
     with pytest.raises(ValueError, match="delay.values"):
         TraceDelay(())
+    with pytest.raises(ValueError, match=r"delay.high: expected a whole number in \[0, 2147"):
+        UniformDelay(0, 2**31)
 
 
 links = st.builds(
@@ -140,6 +143,19 @@ def test_link_without_horizon_draws_as_it_goes():
     assert link.transmissions == 5000 and len(link.delays) >= 5000
     sized = Link(UniformDelay(1, 3), BernoulliLoss(0.2), 2, horizon=5000, seed=3)
     assert sized.draws(5000)[0].shape == (5000,)
+
+
+def test_reseeded_batch_draws_what_each_link_draws():
+    # 3000 send instants are three blocks of 1024 (no horizon given); neither a hold of 7
+    # nor traces of 10 and 3 entries divide a block, so each block must start where it is
+    for link in (Link(UniformDelay(0, 9, hold=7), GilbertElliottLoss(0.1, 0.3), 2, seed=0),
+                 Link(TraceDelay(tuple(range(10))), TraceLoss((True, False, False)), 1)):
+        seeds = (np.random.SeedSequence(5), 11, 12)
+        delays, loss = Reseeded(link, seeds).draws(3000)
+        assert delays.shape == loss.shape == (3, 3000)
+        for b, seed in enumerate(seeds):
+            own = link.reseeded(seed).draws(3000)
+            assert np.array_equal(delays[b], own[0]) and np.array_equal(loss[b], own[1])
 
 
 def test_declared_bounds_follow_rule_5():
