@@ -11,7 +11,8 @@ reads across rows: a member's result does not depend on the other members.
 :func:`sample` is the order of events of one sample (:mod:`etpc.simulate`), top to bottom.
 State lives in named tuples of arrays (built by :mod:`etpc.kernel_state`), row b for instance b:
 
-* ``Ctrl`` (constants of one controller) and ``CtrlState`` (ẑ, the held u, the input ring);
+* ``Ctrl`` (constants of one controller) and ``CtrlState`` (ẑ, the held u, the input ring:
+  [u_j, ū_j] of the last ``hist_len`` instants, flat, stored twice in a row);
 * ``Sensor`` (σ_y, Ω_y) and ``SensorState`` (the held y);
 * ``LinkState``: per-send-instant delays and loss draws (from the seed, a block at a time), the
   packets in flight (one slot per send instant of the last ``max delay + 1``), the receiver's
@@ -184,19 +185,23 @@ def control_law(c, z, r, out):
 def record_applied(c, cs, b, k, u_applied):
     """Ω_k's input (17): the ū_k the actuator applied, into the ring (``oracle`` mode)."""
     m = u_applied.shape[0]
-    i = k % c.hist_len
+    at = (k % c.hist_len) * 2 * m + m
+    far = c.hist_len * 2 * m
+    h = cs.hist[b]
     for j in range(m):
-        cs.hist[b, i, m + j] = u_applied[j]
-        cs.hist[b, i + c.hist_len, m + j] = u_applied[j]
+        h[at + j] = u_applied[j]
+        h[at + far + j] = u_applied[j]
 
 
 @inner
 def _record_u(c, cs, b, k, u):
     m = u.shape[0]
-    i = k % c.hist_len
+    at = (k % c.hist_len) * 2 * m
+    far = c.hist_len * 2 * m
+    h = cs.hist[b]
     for j in range(m):
-        cs.hist[b, i, j] = u[j]
-        cs.hist[b, i + c.hist_len, j] = u[j]
+        h[at + j] = u[j]
+        h[at + far + j] = u[j]
 
 
 @inner
@@ -249,16 +254,17 @@ def eso_update(c, cs, b, k, T, y_tilde, ack):
         return
     d = min(k - T, c.h2_sc)
     size = c.window + 1
-    m2 = cs.hist.shape[2]
-    m = m2 // 2
+    m = cs.u_held.shape[1]
+    m2 = 2 * m
     start = (k + 1 - size) % c.hist_len
     shift = start
     if c.acknowledged:  # ū_j estimated as u_{j − delay}
         shift = (k + 1 - size - _acknowledged_delay(c, cs, b, T, ack)) % c.hist_len
-    # The ring stores instant after instant [u_j, ū_j], so M_d's column col (window row
-    # col // 2m, oldest first) multiplies entry u0 + col of the flattened ring; acknowledged
-    # inputs read each ū at a0 + col instead, the u of the instant ``delay`` before.
-    h = cs.hist[b].reshape(-1)
+    # The ring (flat, twice over so that a window never wraps) stores instant after instant
+    # [u_j, ū_j], so M_d's column col (window row col // 2m, oldest first) multiplies entry
+    # u0 + col; acknowledged inputs read each ū at a0 + col instead, the u of the instant
+    # ``delay`` before.
+    h = cs.hist[b]
     u0 = start * m2
     a0 = shift * m2 - m if c.acknowledged else u0
     cols = c.M.shape[2]

@@ -39,7 +39,7 @@ def ctrl_state(ctrl, batch):
     plant = ctrl.plant
     nz, m = plant.n + plant.r, plant.m
     return kt.CtrlState(np.zeros((batch, nz)), np.zeros((batch, m)), np.ones(batch, bool),
-                        np.zeros((batch, 2 * ctrl._hist_len, 2 * m)),
+                        np.zeros((batch, 2 * ctrl._hist_len * 2 * m)),
                         np.full(batch, ctrl.ca_bounds[1], np.int64),
                         np.full(batch, -2, np.int64), np.zeros((batch, m)),
                         np.zeros((batch, nz)))
