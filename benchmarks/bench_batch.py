@@ -3,7 +3,8 @@ core at batch 1000 (the scalar figure is bench_controller.py's).
 
 Controller-samples per second of the ``proposed`` controller on Example 2 (60 s = 6,000 samples
 per run): the scalar loop (:func:`etpc.runner.simulate_scenario`, one seed after the other) and
-the batched loop (:func:`etpc.batch.simulate_batch`, 1,000 seeds at once), both end to end:
+the batched loop (:func:`etpc.batch.simulate_batch`, 1,000 seeds at once, best of 3 batches of
+other seeds; ``batch_first_*``: the first of them), both end to end:
 building the links and disturbances of every seed and summarising every run included.
 ``*_per_cpu_s`` divide by the process's CPU time instead of wall time: on a shared machine that
 is the rate of one core. ``kernel_*``: the compiled loop alone on the same 1,000 seeds (links,
@@ -55,8 +56,10 @@ def kernel_only(scn, batch):
     return best
 
 
-def measure(batch=1000, duration=60.0, scalar_seeds=3):
-    """Return the figures as a dict (name -> number)."""
+def measure(batch=1000, duration=60.0, scalar_seeds=3, repeats=3):
+    """Return the figures as a dict (name -> number). The batch is timed ``repeats`` times, on
+    seeds 0..batch−1, batch..2·batch−1, ...: the best, and the first (which also pays for the
+    process's first touch of that much memory)."""
     scn = load_scenario("example2", [("controller.kind", "proposed"),
                                      ("run.duration", str(duration))])
     steps = int(round(duration / scn["plant"]["Ts"]))
@@ -67,7 +70,9 @@ def measure(batch=1000, duration=60.0, scalar_seeds=3):
 
     simulate_batch(scn, "proposed", [0])   # load the compiled code before timing
     wall_s, cpu_s = _timed(scalar)
-    wall_b, cpu_b = _timed(lambda: simulate_batch(scn, "proposed", range(batch)))
+    times = [_timed(lambda i=i: simulate_batch(scn, "proposed", range(i * batch, (i + 1) * batch)))
+             for i in range(repeats)]
+    (wall_b, cpu_b), first = min(times, key=lambda wc: wc[1]), times[0]
     scalar_samples, batch_samples = scalar_seeds * steps, batch * steps
     cpu_k = kernel_only(scn, batch)
     return {"kernel_samples_per_cpu_s": batch_samples / cpu_k,
@@ -76,6 +81,7 @@ def measure(batch=1000, duration=60.0, scalar_seeds=3):
             "scalar_samples_per_cpu_s": scalar_samples / cpu_s,
             "batch_samples_per_s": batch_samples / wall_b,
             "batch_samples_per_cpu_s": batch_samples / cpu_b,
+            "batch_first_samples_per_cpu_s": batch_samples / first[1],
             "batch_size": batch,
             "batch_seconds": wall_b,
             "batch_speedup": (batch_samples / cpu_b) / (scalar_samples / cpu_s)}
@@ -83,4 +89,4 @@ def measure(batch=1000, duration=60.0, scalar_seeds=3):
 
 if __name__ == "__main__":
     for name, value in measure().items():
-        print(f"{name:24s} {value:,.6g}")
+        print(f"{name:30s} {value:,.6g}")
