@@ -1,8 +1,10 @@
 """MCAP recordings of closed-loop runs (Foxglove opens them) and reading them back.
 
-:class:`McapRecorder` is an observer of :func:`etpc.simulate.closed_loop`: after each sample it
+:class:`McapRecorder` is an observer of :func:`etpc.simulate.closed_loop`: for each sample it
 writes one JSON message per signal topic, and one message per network packet as soon as the
 packet's fate is known (its arrival, or its loss, which the link decides at the send instant).
+It holds :data:`HOLD` samples and writes them together, in that order, their JSON formatted by
+compiled code (:mod:`etpc.io.sample_json`) into the bytes Python's encoder gives.
 Every numeric channel has a JSON schema (:data:`SCHEMAS`, encoding ``jsonschema``); ``log_time``
 and ``publish_time`` are the simulation time in nanoseconds and each channel numbers its
 messages with its own ``sequence`` (from 1). Non-finite numbers (a diverging run) are written as
@@ -61,8 +63,10 @@ import numpy as np
 
 from etpc.toml_dump import dumps as toml_dumps
 
+from . import sample_json
+
 __all__ = ["McapRecorder", "Recording", "read_recording", "SCHEMAS", "PACKET_SCHEMA",
-           "SAMPLE_TOPICS", "package_versions"]
+           "SAMPLE_TOPICS", "HOLD", "package_versions"]
 
 _NUMBER = {"type": ["number", "null"], "description": "null when not finite"}
 _INT = {"type": "integer"}
@@ -139,13 +143,33 @@ SCHEMAS = {
                      "required": ["variant", "steps", "planned_steps", "interrupted"]},
 }
 
-SAMPLE_TOPICS = ("/reference", "/plant/output", "/sensor/measurement", "/controller/estimate",
-                 "/controller/command", "/actuator/applied", "/disturbance")
+_F, _B, _S = sample_json.FLOAT, sample_json.BOOL, sample_json.SIGNED
+#: Fields of each per-sample topic after ``k`` and ``t``: (name, value in the log, kind).
+_SAMPLE_FIELDS = {
+    "/reference": [("r", "r", _F)],
+    "/plant/output": [("y_s", "y_s", _F), ("x", "x", _F)],
+    "/sensor/measurement": [("y", "y", _F), ("sent", "sent", _B)],
+    "/controller/estimate": [("z_hat", "z_hat", _F), ("chi_hat", "chi_hat", _F),
+                             ("omega_hat", "omega_hat", _F), ("d_sc", "d_sc", _S)],
+    "/controller/command": [("u_tilde", "u_tilde", _F), ("u", "u", _F), ("fired", "fired", _B)],
+    "/actuator/applied": [("u", "u_applied", _F), ("d_ca", "d_ca", _S)],
+    "/disturbance": [("w", "w", _F)],
+}
+SAMPLE_TOPICS = tuple(_SAMPLE_FIELDS)
 _TELEMETRY = {"/testbed/motors": ("motors", "voltages"), "/testbed/joints": ("joints", "positions")}
+#: Samples whose messages are formatted (compiled, :mod:`etpc.io.sample_json`) and written at
+#: a time; a Ctrl-C or an error writes the ones held before the file closes.
+HOLD = 512
 
 
-def _vec(a):
-    return [float(v) if math.isfinite(v) else None for v in np.ravel(a)]
+def _template(topics):
+    """A :class:`~etpc.io.sample_json.Template` of messages ``k``, ``t``, then ``topics``'s
+    list fields ``(name, kind, entries)``, ``entries=None`` for the scalar (non-float) ones."""
+    return sample_json.Template([
+        (topic, [("k", sample_json.SIGNED, None), ("t", sample_json.FLOAT, None)]
+         + [(name, kind, entries if kind == sample_json.FLOAT else None)
+            for name, kind, entries in fields])
+        for topic, fields in topics.items()])
 
 
 def _clean(obj):
@@ -269,6 +293,11 @@ class McapRecorder:
         self._next = 0  # the first sample not recorded yet
         self._interrupt = _HeldInterrupt()
         self._extra = {}
+        self._samples = None  # sample_json.Templates of the per-sample and test-bed topics
+        self._telemetry_template = None
+        self._sample_writers = self._telemetry_writers = []
+        self._held = []  # (k, telemetry) of the samples not written yet
+        self._log = None
 
     # -- observer interface -------------------------------------------------------------
     def on_start(self, plant_sim, controller, sc_link, ca_link, signals, **_):
@@ -286,40 +315,66 @@ class McapRecorder:
         self._open()
 
     def on_sample(self, k, log):
-        self._sample(k, log)
+        self._next = k + 1
+        self._t_last = float(log["t"][k])
+        self._log = log
+        # the plant's telemetry is read now; the messages are formatted HOLD samples at a time
+        self._held.append((k, self._telemetry() if self._telemetry is not None else None))
+        if len(self._held) >= HOLD:
+            self._flush()
         self._interrupt.release()
 
-    def _sample(self, k, log):
-        self._next = k + 1
-        t = float(log["t"][k])
-        self._t_last = t
-        ns = _ns(t)
-        z = log["z_hat"][k]
-        chi = z[self._n:]
-        for topic, msg in (
-                ("/reference", {"r": _vec(log["r"][k])}),
-                ("/plant/output", {"y_s": _vec(log["y_s"][k]), "x": _vec(log["x"][k])}),
-                ("/sensor/measurement", {"y": _vec(log["y"][k]),
-                                         "sent": bool(log["sc_sent"][k])}),
-                ("/controller/estimate", {"z_hat": _vec(z[:self._n]), "chi_hat": _vec(chi),
-                                          "omega_hat": _vec(self._Cw @ chi),
-                                          "d_sc": int(log["d_sc"][k])}),
-                ("/controller/command", {"u_tilde": _vec(log["u_tilde"][k]),
-                                         "u": _vec(log["u"][k]),
-                                         "fired": bool(log["ca_sent"][k])}),
-                ("/actuator/applied", {"u": _vec(log["u_applied"][k]),
-                                       "d_ca": int(log["d_ca"][k])}),
-                ("/disturbance", {"w": _vec(log["w"][k])})):
-            self._emit(topic, ns, {"k": int(k), "t": t, **msg})
-        tele = None
+    def _flush(self):
+        """Write the held samples' messages, sample after sample: the per-sample topics,
+        the test-bed's, ``/tf``, then the packets whose fate is known at that sample."""
+        if not self._held:
+            return
+        held, self._held = self._held, []
+        log = self._log
+        ks = np.array([k for k, _ in held])
+        blocks = [self._samples_of(ks, log)]
         if self._telemetry is not None:
-            tele = self._telemetry()
-            for topic, (key, field) in _TELEMETRY.items():
-                self._emit(topic, ns, {"k": int(k), "t": t, field: _vec(tele[key])})
-        if self._tf is not None:
-            channel, builder = self._tf
-            channel.log(builder.message(ns, tele, log, k), log_time=ns)
-        self._packets(k)
+            blocks.append(self._telemetry_of(ks, [tele for _, tele in held]))
+        for i, (k, tele) in enumerate(held):
+            ns = _ns(float(log["t"][k]))
+            for writers, block in zip((self._sample_writers, self._telemetry_writers), blocks):
+                for write, payload in zip(writers, block[i]):
+                    write(payload, ns)
+            if self._tf is not None:
+                channel, builder = self._tf
+                channel.log(builder.message(ns, tele, log, k), log_time=ns)
+            self._packets(k, ns)
+
+    def _samples_of(self, ks, log):
+        """The per-sample topics' messages of samples ``ks`` (one list of bytes each)."""
+        z = np.asarray(log["z_hat"])[ks]
+        chi = z[:, self._n:]
+        # ω̂ = C_w χ̂ one sample at a time, as the message has always been computed
+        omega_hat = np.array([self._Cw @ c for c in chi]).reshape(len(ks), -1)
+        values = {name: np.asarray(log[key])[ks].reshape(len(ks), -1) for name, key in (
+            ("r", "r"), ("y_s", "y_s"), ("x", "x"), ("y", "y"), ("sent", "sc_sent"),
+            ("d_sc", "d_sc"), ("u_tilde", "u_tilde"), ("u", "u"), ("fired", "ca_sent"),
+            ("u_applied", "u_applied"), ("d_ca", "d_ca"), ("w", "w"))}
+        values.update(z_hat=z[:, :self._n], chi_hat=chi, omega_hat=omega_hat)
+        if self._samples is None:
+            self._samples = _template({topic: [(name, kind, values[source].shape[1])
+                                               for name, source, kind in fields]
+                                       for topic, fields in _SAMPLE_FIELDS.items()})
+        t = np.asarray(log["t"])[ks]
+        return self._samples.format({topic: [ks, t] + [values[source] for _, source, _ in fields]
+                                     for topic, fields in _SAMPLE_FIELDS.items()})
+
+    def _telemetry_of(self, ks, teles):
+        """The test-bed topics' messages of samples ``ks`` from their telemetry."""
+        values = {key: np.array([tele[key] for tele in teles], float).reshape(len(ks), -1)
+                  for key, _ in _TELEMETRY.values()}
+        if self._telemetry_template is None:
+            self._telemetry_template = _template({
+                topic: [(field, sample_json.FLOAT, values[key].shape[1])]
+                for topic, (key, field) in _TELEMETRY.items()})
+        t = np.asarray(self._log["t"])[ks]
+        return self._telemetry_template.format({topic: [ks, t, values[key]]
+                                                for topic, (key, _) in _TELEMETRY.items()})
 
     def on_close(self, result):
         try:
@@ -337,7 +392,9 @@ class McapRecorder:
         self._extra.update(schemas)
 
     def write(self, topic, log_time_ns, msg):
-        """Write one message on a topic of :meth:`add_topics` (between start and close)."""
+        """Write one message on a topic of :meth:`add_topics` (between start and close),
+        after the messages of the samples recorded so far."""
+        self._flush()
         self._emit(topic, int(log_time_ns), _clean(msg))
 
     # -- internals ----------------------------------------------------------------------
@@ -346,7 +403,8 @@ class McapRecorder:
             self._open()
         if self._telemetry is None:  # a run stopped inside a chunk ran past the last sample
             for k in range(self._next, result.summary["steps"]):  # seen: record those too
-                self._sample(k, result.log)
+                self.on_sample(k, result.log)
+        self._flush()
         ns = _ns(self._t_last)
         for topic, pending in self._pending.items():
             for pkt in pending:
@@ -377,6 +435,10 @@ class McapRecorder:
             schema = SCHEMAS.get(topic) or self._extra[topic]
             self._channels[topic] = foxglove.Channel(topic, schema=schema,
                                                      message_encoding="json", context=ctx)
+        # the SDK's channel without its Python wrapper: the messages are bytes already
+        self._sample_writers = [self._channels[topic].base.log for topic in _SAMPLE_FIELDS]
+        self._telemetry_writers = [self._channels[topic].base.log for topic in _TELEMETRY
+                                   if topic in self._channels]
         if self._scene3d is not None:
             from .scene3d import TransformBuilder, scene_update
             self._tf = (FrameTransformsChannel("/tf", context=ctx),
@@ -393,15 +455,17 @@ class McapRecorder:
         self._writer.write_metadata("versions", package_versions())
 
     def _emit(self, topic, ns, msg):
-        self._channels[topic].log(_encode(msg).encode(), log_time=ns)
+        self._channels[topic].base.log(_encode(msg).encode(), ns)
 
-    def _packets(self, k):
-        """Emit every packet whose fate is known at k: lost when sent, or arrived by k."""
-        ns = _ns(self._t_last)
+    def _packets(self, k, ns):
+        """Emit every packet sent by k whose fate is known at k: lost when sent, or arrived
+        by k."""
         for topic, link in self._links.items():
-            pending = self._pending[topic]
-            pending.extend(link.packets[self._seen[topic]:])
-            self._seen[topic] = len(link.packets)
+            pending, packets, seen = self._pending[topic], link.packets, self._seen[topic]
+            while seen < len(packets) and packets[seen].timestamp <= k:
+                pending.append(packets[seen])
+                seen += 1
+            self._seen[topic] = seen
             if not pending:
                 continue
             waiting = []
