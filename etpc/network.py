@@ -317,10 +317,8 @@ class Reseeded:
         delays = np.empty((len(self.seeds), count), DELAY_DTYPE)
         loss = np.empty((len(self.seeds), count), bool)
         for b, seed in enumerate(self.seeds):
-            rng = np.random.default_rng(seed)
-            for start in range(0, count, block):
+            for start, (d, lost) in zip(range(0, count, block), self.link.blocks(seed)):
                 end = min(count, start + block)
-                d, lost = self.link._draw(rng, start)
                 delays[b, start:end], loss[b, start:end] = d[:end - start], lost[:end - start]
         return delays, loss
 
@@ -459,11 +457,12 @@ class Link:
         """The longest transmission delay the delay model can draw (samples)."""
         return int(self._models[0].bounds[1])
 
-    def blocks(self):
+    def blocks(self, seed=None):
         """The link's draws, block after block: (delays, loss draws) of ``block`` send
         instants each (delays first, then losses, per block), from a new generator on the
-        link's seed, so every iterator sees the same realisation."""
-        rng = np.random.default_rng(self._seed)
+        link's seed, so every iterator sees the same realisation; or on ``seed``, the draws
+        of ``self.reseeded(seed)``."""
+        rng = np.random.default_rng(self._seed if seed is None else seed)
         start = 0
         while True:
             yield self._draw(rng, start)

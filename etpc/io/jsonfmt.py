@@ -50,7 +50,8 @@ def format_messages(cells, kinds, text, starts, splits, out, bounds):
     is ``text[starts[i]:starts[i + 1]]`` (n + 1 pieces). A message ends ``splits[i]`` bytes
     into piece i (−1: none does there; the last piece ends the last message). ``bounds``
     (rows x messages + 1) receives where each message begins, row after row, and where the
-    last one ends; ``out`` needs the template's text plus 26 bytes per cell for each row.
+    last one ends; ``out`` needs the template's text plus ``CELL_BYTES``
+    (:mod:`etpc.io.csvlog`) bytes per cell for each row.
 
     Examples
     --------

@@ -144,19 +144,23 @@ SCHEMAS = {
 }
 
 _F, _B, _S = sample_json.FLOAT, sample_json.BOOL, sample_json.SIGNED
-#: Fields of each per-sample topic after ``k`` and ``t``: (name, value in the log, kind).
+#: Fields of each per-sample topic after ``k`` and ``t``: (name, value: a log key, or ẑ's
+#: parts ``chi_hat`` and ``omega_hat``, :meth:`McapRecorder._sample_values`), kind).
 _SAMPLE_FIELDS = {
     "/reference": [("r", "r", _F)],
     "/plant/output": [("y_s", "y_s", _F), ("x", "x", _F)],
-    "/sensor/measurement": [("y", "y", _F), ("sent", "sent", _B)],
+    "/sensor/measurement": [("y", "y", _F), ("sent", "sc_sent", _B)],
     "/controller/estimate": [("z_hat", "z_hat", _F), ("chi_hat", "chi_hat", _F),
                              ("omega_hat", "omega_hat", _F), ("d_sc", "d_sc", _S)],
-    "/controller/command": [("u_tilde", "u_tilde", _F), ("u", "u", _F), ("fired", "fired", _B)],
+    "/controller/command": [("u_tilde", "u_tilde", _F), ("u", "u", _F),
+                            ("fired", "ca_sent", _B)],
     "/actuator/applied": [("u", "u_applied", _F), ("d_ca", "d_ca", _S)],
     "/disturbance": [("w", "w", _F)],
 }
 SAMPLE_TOPICS = tuple(_SAMPLE_FIELDS)
-_TELEMETRY = {"/testbed/motors": ("motors", "voltages"), "/testbed/joints": ("joints", "positions")}
+#: The test-bed's topics, from the plant's ``telemetry()`` (value: its key).
+_TELEMETRY_FIELDS = {"/testbed/motors": [("voltages", "motors", _F)],
+                     "/testbed/joints": [("positions", "joints", _F)]}
 #: Samples whose messages are formatted (compiled, :mod:`etpc.io.sample_json`) and written at
 #: a time; a Ctrl-C or an error writes the ones held before the file closes.
 HOLD = 512
@@ -293,9 +297,7 @@ class McapRecorder:
         self._next = 0  # the first sample not recorded yet
         self._interrupt = _HeldInterrupt()
         self._extra = {}
-        self._samples = None  # sample_json.Templates of the per-sample and test-bed topics
-        self._telemetry_template = None
-        self._sample_writers = self._telemetry_writers = []
+        self._templates = {}  # first topic -> (sample_json.Template, the topics' writers)
         self._held = []  # (k, telemetry) of the samples not written yet
         self._log = None
 
@@ -332,49 +334,47 @@ class McapRecorder:
         held, self._held = self._held, []
         log = self._log
         ks = np.array([k for k, _ in held])
-        blocks = [self._samples_of(ks, log)]
+        blocks = [self._messages(_SAMPLE_FIELDS, ks, self._sample_values(ks, log))]
         if self._telemetry is not None:
-            blocks.append(self._telemetry_of(ks, [tele for _, tele in held]))
+            blocks.append(self._messages(_TELEMETRY_FIELDS, ks, {
+                key: np.array([tele[key] for _, tele in held], float)
+                for fields in _TELEMETRY_FIELDS.values() for _, key, _ in fields}))
         for i, (k, tele) in enumerate(held):
             ns = _ns(float(log["t"][k]))
-            for writers, block in zip((self._sample_writers, self._telemetry_writers), blocks):
-                for write, payload in zip(writers, block[i]):
+            for writers, messages in blocks:
+                for write, payload in zip(writers, messages[i]):
                     write(payload, ns)
             if self._tf is not None:
                 channel, builder = self._tf
                 channel.log(builder.message(ns, tele, log, k), log_time=ns)
             self._packets(k, ns)
 
-    def _samples_of(self, ks, log):
-        """The per-sample topics' messages of samples ``ks`` (one list of bytes each)."""
+    def _sample_values(self, ks, log):
+        """The values the per-sample topics show at samples ``ks``: the log's rows, with ẑ
+        split into the plant's part and χ̂, and ω̂ = C_w χ̂."""
+        values = {key: np.asarray(log[key])[ks] for fields in _SAMPLE_FIELDS.values()
+                  for _, key, _ in fields if key in log}
         z = np.asarray(log["z_hat"])[ks]
-        chi = z[:, self._n:]
         # ω̂ = C_w χ̂ one sample at a time, as the message has always been computed
-        omega_hat = np.array([self._Cw @ c for c in chi]).reshape(len(ks), -1)
-        values = {name: np.asarray(log[key])[ks].reshape(len(ks), -1) for name, key in (
-            ("r", "r"), ("y_s", "y_s"), ("x", "x"), ("y", "y"), ("sent", "sc_sent"),
-            ("d_sc", "d_sc"), ("u_tilde", "u_tilde"), ("u", "u"), ("fired", "ca_sent"),
-            ("u_applied", "u_applied"), ("d_ca", "d_ca"), ("w", "w"))}
-        values.update(z_hat=z[:, :self._n], chi_hat=chi, omega_hat=omega_hat)
-        if self._samples is None:
-            self._samples = _template({topic: [(name, kind, values[source].shape[1])
-                                               for name, source, kind in fields]
-                                       for topic, fields in _SAMPLE_FIELDS.items()})
-        t = np.asarray(log["t"])[ks]
-        return self._samples.format({topic: [ks, t] + [values[source] for _, source, _ in fields]
-                                     for topic, fields in _SAMPLE_FIELDS.items()})
+        values.update(z_hat=z[:, :self._n], chi_hat=z[:, self._n:],
+                      omega_hat=np.array([self._Cw @ chi for chi in z[:, self._n:]]))
+        return values
 
-    def _telemetry_of(self, ks, teles):
-        """The test-bed topics' messages of samples ``ks`` from their telemetry."""
-        values = {key: np.array([tele[key] for tele in teles], float).reshape(len(ks), -1)
-                  for key, _ in _TELEMETRY.values()}
-        if self._telemetry_template is None:
-            self._telemetry_template = _template({
-                topic: [(field, sample_json.FLOAT, values[key].shape[1])]
-                for topic, (key, field) in _TELEMETRY.items()})
+    def _messages(self, topics, ks, values):
+        """(the topics' writers, each sample's messages on them) for samples ``ks``; ``topics``
+        is :data:`_SAMPLE_FIELDS` or :data:`_TELEMETRY_FIELDS`, ``values`` value name -> one
+        row per sample. Its template is made from the first block's widths."""
+        rows = {key: np.reshape(v, (len(ks), -1)) for key, v in values.items()}
+        first = next(iter(topics))
+        if first not in self._templates:
+            self._templates[first] = (
+                _template({topic: [(name, kind, rows[key].shape[1]) for name, key, kind in fields]
+                           for topic, fields in topics.items()}),
+                [self._channels[topic].base.log for topic in topics])  # bytes: no wrapper
+        template, writers = self._templates[first]
         t = np.asarray(self._log["t"])[ks]
-        return self._telemetry_template.format({topic: [ks, t, values[key]]
-                                                for topic, (key, _) in _TELEMETRY.items()})
+        return writers, template.format({topic: [ks, t] + [rows[key] for _, key, _ in fields]
+                                         for topic, fields in topics.items()})
 
     def on_close(self, result):
         try:
@@ -430,15 +430,11 @@ class McapRecorder:
         # (or a recorder and a live server) must not share channels
         self._context = ctx = foxglove.Context()
         self._writer = foxglove.open_mcap(self._file, context=ctx)
-        topics = [t for t in SCHEMAS if self._telemetry is not None or t not in _TELEMETRY]
+        topics = [t for t in SCHEMAS if self._telemetry is not None or t not in _TELEMETRY_FIELDS]
         for topic in topics + list(self._extra):
             schema = SCHEMAS.get(topic) or self._extra[topic]
             self._channels[topic] = foxglove.Channel(topic, schema=schema,
                                                      message_encoding="json", context=ctx)
-        # the SDK's channel without its Python wrapper: the messages are bytes already
-        self._sample_writers = [self._channels[topic].base.log for topic in _SAMPLE_FIELDS]
-        self._telemetry_writers = [self._channels[topic].base.log for topic in _TELEMETRY
-                                   if topic in self._channels]
         if self._scene3d is not None:
             from .scene3d import TransformBuilder, scene_update
             self._tf = (FrameTransformsChannel("/tf", context=ctx),

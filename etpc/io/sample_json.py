@@ -25,12 +25,12 @@ import numpy as np
 
 from etpc._aot import Entry
 
+from .csvlog import CELL_BYTES
+
 __all__ = ["Template", "FLOAT", "SIGNED", "BOOL", "FORMAT_MESSAGES"]
 
 #: Cell kinds of :func:`etpc.io.jsonfmt.format_messages`.
 FLOAT, SIGNED, BOOL = 0, 1, 2
-#: Bytes a cell can take (``-1.7976931348623157e+308``).
-_CELL_BYTES = 24
 #: :func:`etpc.io.jsonfmt.format_messages` served ahead-of-time compiled (:mod:`etpc._aot`).
 FORMAT_MESSAGES = Entry("etpc.io.jsonfmt", "format_messages",
                         sources=("etpc.io.sample_json", "etpc.io.csvfmt", "etpc.io.csvlog"))
@@ -70,7 +70,7 @@ class Template:
         self._splits = np.full(len(pieces), -1, np.int64)
         for piece, offset in splits:
             self._splits[piece] = offset
-        self._row_bytes = len(self._text) + _CELL_BYTES * len(kinds)
+        self._row_bytes = len(self._text) + CELL_BYTES * len(kinds)
         self._out = np.zeros(0, np.uint8)  # reused from block to block
         self._bounds = np.zeros(0, np.int64)
 
